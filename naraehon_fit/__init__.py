@@ -1,0 +1,25 @@
+"""naraehon_fit: differentiable inverse rendering of mineral-pigment layers (iwa-enogu) in JAX.
+
+The model is that of MODEL.md: a Jensen 2001 dipole under a Torrance--Sparrow rough boundary (Donner & Jensen
+2005), with the grain-size extensions of the paper. float64 is enabled on import (scientific default);
+float32 inputs stay float32.
+"""
+
+import os as _os
+
+import jax as _jax
+
+if _os.environ.get("NARAEHON_FIT_X64", "1") != "0":
+    _jax.config.update("jax_enable_x64", True)
+
+from . import optics as optics
+from ._geometry import Geometry as Geometry
+from ._grain import (
+    darkening_factor as darkening_factor,
+    grain_size_table as grain_size_table,
+    grain_size_um as grain_size_um,
+    roughness_from_grain as roughness_from_grain,
+)
+from ._reflectance import reflectance_components as reflectance_components, reflectance_factor as reflectance_factor
+
+__version__ = "0.1.0"

@@ -1,0 +1,87 @@
+"""The measurement prediction: reflectance factor of a pigment layer for a Geometry (Eqs. 2--8)."""
+
+from __future__ import annotations
+
+import math
+
+import jax.numpy as jnp
+from jaxtyping import Array, ArrayLike, Float
+
+from ._geometry import Geometry
+from .optics import dipole_disk, dipole_total, rho_dt, rho_dt_hemispherical_average, torrance_sparrow
+from .optics._microfacet import Normalization
+
+__all__ = ["reflectance_factor", "reflectance_components"]
+
+
+def reflectance_components(
+    geometry: Geometry,
+    sigma_a: ArrayLike,
+    sigma_s_prime: ArrayLike,
+    eta: ArrayLike,
+    roughness: ArrayLike,
+    normalization: Normalization = "unit",
+) -> tuple[Float[Array, "..."], Float[Array, "..."]]:
+    r"""Specular and subsurface parts of the reflectance factor (each relative to a perfect Lambertian reflector).
+
+    Bidirectional (a goniophotometer with a white-standard reference):
+
+    * specular: :math:`\pi f_r(\omega_i, \omega_o)`, Eq. (5);
+    * subsurface: Eq. (2) integrated over the illuminated disk of radius a centred on the viewed point,
+      :math:`\rho_{dt}(\omega_i)\,\rho_{dt}(\omega_o)\int_0^a R_d(r)\,2\pi r\,dr` (closed form; the dipole's
+      total when ``spot_radius_mm`` is None).
+
+    Hemispherical (directional--hemispherical, specular included): the specular part is the boundary's albedo
+    :math:`1 - \rho_{dt}(\omega_i)` (Eq. 3), the subsurface part
+    :math:`\rho_{dt}(\omega_i)\,R\,\cdot 2\int_0^1\rho_{dt}(\mu)\mu\,d\mu`.
+
+    Terms that do not depend on wavelength (rho_dt for scalar eta and m) are evaluated once and broadcast.
+
+    Args:
+        geometry: the measurement geometry.
+        sigma_a, sigma_s_prime: absorption and reduced scattering coefficients, mm^-1 (arrays over wavelength).
+        eta: relative refractive index (scalar, or per wavelength).
+        roughness: Beckmann m of the boundary.
+        normalization: of the Beckmann distribution.
+    """
+    if not isinstance(geometry, Geometry):
+        raise TypeError(f"geometry must be a naraehon_fit.Geometry, got {type(geometry).__name__}")
+    wi, wo = geometry.directions()
+    cos_i = math.cos(math.radians(geometry.incidence_deg))
+    if geometry.wide:
+        diffuse = dipole_total(sigma_a, sigma_s_prime, eta)
+    else:
+        diffuse = dipole_disk(geometry.spot_radius_mm, sigma_a, sigma_s_prime, eta)
+    t_i = rho_dt(cos_i, roughness, eta, normalization)
+    if geometry.kind == "bidirectional":
+        cos_o = math.cos(math.radians(geometry.view_deg))
+        t_o = rho_dt(cos_o, roughness, eta, normalization)
+        dtype = jnp.result_type(jnp.asarray(roughness), jnp.asarray(eta), float)
+        specular = math.pi * torrance_sparrow(
+            jnp.asarray(wi, dtype), jnp.asarray(wo, dtype), roughness, eta, normalization
+        )
+        subsurface = t_i * t_o * diffuse
+    else:
+        specular = 1.0 - t_i
+        subsurface = t_i * rho_dt_hemispherical_average(roughness, eta, normalization) * diffuse
+    return jnp.broadcast_arrays(specular, subsurface)
+
+
+def reflectance_factor(
+    geometry: Geometry,
+    sigma_a: ArrayLike,
+    sigma_s_prime: ArrayLike,
+    eta: ArrayLike,
+    roughness: ArrayLike,
+    normalization: Normalization = "unit",
+    *,
+    darkening: ArrayLike = 1.0,
+) -> Float[Array, "..."]:
+    r"""Reflectance factor (pi x BRDF, or directional--hemispherical reflectance) of the pigment layer.
+
+    The sum of :func:`reflectance_components`, the subsurface part multiplied by ``darkening``, the grain law's
+    :math:`(d_{ref}/d)^k` (section 4-3; 1 for no grain law). Broadcasts over wavelength arrays of sigma_a and
+    sigma_s'. Dimensionless.
+    """
+    specular, subsurface = reflectance_components(geometry, sigma_a, sigma_s_prime, eta, roughness, normalization)
+    return specular + darkening * subsurface

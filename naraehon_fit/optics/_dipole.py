@@ -1,0 +1,252 @@
+"""The dipole diffusion profile of Jensen et al. 2001 (Eq. 4), its disk integral and its total, and the inverse
+of the total in the reduced albedo."""
+
+from __future__ import annotations
+
+import math
+
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array, ArrayLike, Float
+
+from .._validate import check_range
+
+__all__ = [
+    "dipole_profile",
+    "dipole_disk",
+    "dipole_total",
+    "albedo_from_total",
+    "diffuse_fresnel_reflectance",
+    "total_from_albedo",
+]
+
+
+def diffuse_fresnel_reflectance(eta: ArrayLike) -> Float[Array, "..."]:
+    """F_dr(eta) = -1.440/eta^2 + 0.710/eta + 0.668 + 0.0636 eta (the fit used with Eq. 4)."""
+    eta = jnp.asarray(eta)
+    return -1.440 / (eta * eta) + 0.710 / eta + 0.668 + 0.0636 * eta
+
+
+def _boundary_a(eta):
+    """A = (1 + F_dr)/(1 - F_dr), the boundary mismatch term of the dipole."""
+    fdr = diffuse_fresnel_reflectance(eta)
+    return (1.0 + fdr) / (1.0 - fdr)
+
+
+@jax.custom_jvp
+def _safe_sqrt(x):
+    """sqrt(x) for x >= 0 whose derivative at exactly 0 is taken as 0 instead of +inf (a convention, as
+    relu'(0) = 0): it keeps gradients finite at sigma_a = 0, the edge of the domain."""
+    return jnp.sqrt(x)
+
+
+@_safe_sqrt.defjvp
+def _safe_sqrt_jvp(primals, tangents):
+    (x,), (t,) = primals, tangents
+    y = jnp.sqrt(x)
+    pos = x > 0
+    return y, jnp.where(pos, t / (2.0 * jnp.where(pos, y, 1.0)), 0.0)
+
+
+@jax.custom_jvp
+def _one_plus_sqrt_exp(s):
+    """(1 + sqrt(s)) exp(-sqrt(s)) for s >= 0, with the exact derivative -exp(-sqrt(s))/2 (finite at s = 0)."""
+    q = jnp.sqrt(s)
+    return (1.0 + q) * jnp.exp(-q)
+
+
+@_one_plus_sqrt_exp.defjvp
+def _one_plus_sqrt_exp_jvp(primals, tangents):
+    (s,), (t,) = primals, tangents
+    q = jnp.sqrt(s)
+    e = jnp.exp(-q)
+    return (1.0 + q) * e, -0.5 * e * t
+
+
+def _dipole_geometry(sigma_a, sigma_s_prime, eta):
+    """alpha', sigma_tr^2, z_r, z_v of Eq. (4) (lengths in mm, coefficients in mm^-1)."""
+    sigma_a = jnp.asarray(sigma_a)
+    sigma_s_prime = jnp.asarray(sigma_s_prime)
+    sigma_t = sigma_a + sigma_s_prime
+    alpha = sigma_s_prime / sigma_t
+    sigma_tr2 = 3.0 * sigma_a * sigma_t
+    z_r = 1.0 / sigma_t
+    z_v = z_r * (1.0 + (4.0 / 3.0) * _boundary_a(eta))
+    return alpha, sigma_tr2, z_r, z_v
+
+
+def _check_coefficients(sigma_a, sigma_s_prime, eta):
+    check_range("sigma_a", sigma_a, 0.0, float("inf"), hi_open=True, unit="mm^-1")
+    check_range("sigma_s_prime", sigma_s_prime, 0.0, float("inf"), lo_open=True, hi_open=True, unit="mm^-1")
+    check_range("eta", eta, 1.0, float("inf"), hi_open=True)
+
+
+def dipole_profile(
+    r: ArrayLike, sigma_a: ArrayLike, sigma_s_prime: ArrayLike, eta: ArrayLike
+) -> Float[Array, "..."]:
+    r"""Diffuse reflectance profile R_d(r) of the dipole, Eq. (4), in mm^-2.
+
+    .. math:: R_d(r) = \frac{\alpha'}{4\pi}\Big[z_r(1+\sigma_{tr}d_r)\frac{e^{-\sigma_{tr}d_r}}{d_r^3}
+              + z_v(1+\sigma_{tr}d_v)\frac{e^{-\sigma_{tr}d_v}}{d_v^3}\Big]
+
+    Args:
+        r: distance between entry and exit points, mm (>= 0).
+        sigma_a: absorption coefficient, mm^-1 (>= 0).
+        sigma_s_prime: reduced scattering coefficient, mm^-1 (> 0).
+        eta: relative refractive index (>= 1).
+    """
+    check_range("r", r, 0.0, float("inf"), hi_open=True, unit="mm")
+    _check_coefficients(sigma_a, sigma_s_prime, eta)
+    r = jnp.asarray(r)
+    alpha, sigma_tr2, z_r, z_v = _dipole_geometry(sigma_a, sigma_s_prime, eta)
+
+    def pole(z):
+        d2 = r * r + z * z
+        d = jnp.sqrt(d2)
+        return z * _one_plus_sqrt_exp(sigma_tr2 * d2) / (d2 * d)
+
+    return alpha / (4.0 * math.pi) * (pole(z_r) + pole(z_v))
+
+
+def _disk_pole(a, z, sigma_tr):
+    """e^{-s z} - z e^{-s d}/d for d = sqrt(a^2+z^2), written without cancellation at small a:
+    (d - z)/d e^{-s z} - (z/d) e^{-s z} expm1(-s (d - z)), with d - z = a^2/(d + z)."""
+    d = jnp.sqrt(a * a + z * z)
+    dmz = (a * a) / (d + z)
+    e = jnp.exp(-sigma_tr * z)
+    return e * (dmz / d) - (z / d) * e * jnp.expm1(-sigma_tr * dmz)
+
+
+def dipole_disk(
+    radius: ArrayLike, sigma_a: ArrayLike, sigma_s_prime: ArrayLike, eta: ArrayLike
+) -> Float[Array, "..."]:
+    r"""Diffuse reflectance of a centred disk, :math:`\int_0^a R_d(r)\,2\pi r\,dr`, in closed form (dimensionless).
+
+    .. math:: \frac{\alpha'}{2}\sum_{z\in\{z_r,z_v\}}\Big[e^{-\sigma_{tr}z}
+              - \frac{z\,e^{-\sigma_{tr}\sqrt{a^2+z^2}}}{\sqrt{a^2+z^2}}\Big]   \quad\text{(MODEL.md)}
+
+    evaluated in a form that keeps its digits at small radius (the textbook form cancels there).
+    ``radius = inf`` gives :func:`dipole_total`.
+
+    Args:
+        radius: disk radius a, mm (> 0, may be ``inf``).
+        sigma_a, sigma_s_prime: mm^-1. eta: relative index.
+    """
+    check_range("radius", radius, 0.0, float("inf"), unit="mm")
+    _check_coefficients(sigma_a, sigma_s_prime, eta)
+    a = jnp.asarray(radius)
+    alpha, sigma_tr2, z_r, z_v = _dipole_geometry(sigma_a, sigma_s_prime, eta)
+    sigma_tr = _safe_sqrt(sigma_tr2)
+    finite = jnp.isfinite(a)
+    a_safe = jnp.where(finite, a, 1.0)
+    part = _disk_pole(a_safe, z_r, sigma_tr) + _disk_pole(a_safe, z_v, sigma_tr)
+    total = jnp.exp(-sigma_tr * z_r) + jnp.exp(-sigma_tr * z_v)
+    return 0.5 * alpha * jnp.where(finite, part, total)
+
+
+def total_from_albedo(alpha: ArrayLike, eta: ArrayLike) -> Float[Array, "..."]:
+    r"""Total diffuse reflectance of the dipole as a function of the reduced albedo alpha' alone:
+
+    .. math:: R = \frac{\alpha'}{2}\big(e^{-u} + e^{-\kappa u}\big),\quad u = \sigma_{tr}z_r = \sqrt{3(1-\alpha')},
+              \quad \kappa = 1 + 4A/3.
+    """
+    check_range("alpha", alpha, 0.0, 1.0)
+    check_range("eta", eta, 1.0, float("inf"), hi_open=True)
+    alpha = jnp.asarray(alpha)
+    return _total_from_albedo_unchecked(alpha, eta)
+
+
+def _total_from_albedo_unchecked(alpha, eta):
+    u = _safe_sqrt(3.0 * (1.0 - alpha))
+    kappa = _kappa(eta)
+    return 0.5 * alpha * (jnp.exp(-u) + jnp.exp(-kappa * u))
+
+
+def dipole_total(sigma_a: ArrayLike, sigma_s_prime: ArrayLike, eta: ArrayLike) -> Float[Array, "..."]:
+    r"""Total diffuse reflectance :math:`\int_0^\infty R_d(r)\,2\pi r\,dr = \frac{\alpha'}{2}(e^{-\sigma_{tr}z_r}
+    + e^{-\sigma_{tr}z_v})` (dimensionless). Depends on sigma_a and sigma_s' only through alpha'."""
+    _check_coefficients(sigma_a, sigma_s_prime, eta)
+    alpha, sigma_tr2, z_r, z_v = _dipole_geometry(sigma_a, sigma_s_prime, eta)
+    sigma_tr = _safe_sqrt(sigma_tr2)
+    return 0.5 * alpha * (jnp.exp(-sigma_tr * z_r) + jnp.exp(-sigma_tr * z_v))
+
+
+# --- inverse of the total in alpha' -------------------------------------------------------------------------
+
+_SQRT3 = math.sqrt(3.0)
+
+
+def _total_of_u(u, kappa):
+    """R(u) and dR/du with alpha' = 1 - u^2/3, u in [0, sqrt 3]."""
+    alpha = 1.0 - u * u / 3.0
+    e1 = jnp.exp(-u)
+    e2 = jnp.exp(-kappa * u)
+    s = e1 + e2
+    ds = -e1 - kappa * e2
+    return 0.5 * alpha * s, 0.5 * (-(2.0 / 3.0) * u * s + alpha * ds)
+
+
+def _solve_u(total, kappa, iterations: int = 40):
+    """Safeguarded Newton (bisection fallback) for R(u) = total on [0, sqrt 3]; R is decreasing in u."""
+    lo = jnp.zeros_like(total)
+    hi = jnp.full_like(total, _SQRT3)
+    # Start from the small-u expansion R ~ 1 - (1 + kappa) u / 2, clamped into the bracket.
+    u = jnp.clip(2.0 * (1.0 - total) / (1.0 + kappa), 0.0, _SQRT3)
+
+    def body(_, state):
+        u, lo, hi = state
+        r, dr = _total_of_u(u, kappa)
+        f = r - total
+        # f > 0 means R(u) too large: the root lies at larger u.
+        lo = jnp.where(f > 0, u, lo)
+        hi = jnp.where(f > 0, hi, u)
+        step = f / jnp.where(dr != 0, dr, -1.0)
+        u_new = u - step
+        inside = (u_new > lo) & (u_new < hi)
+        u_new = jnp.where(inside, u_new, 0.5 * (lo + hi))
+        u_new = jnp.where(f == 0, u, u_new)
+        return u_new, lo, hi
+
+    u, _, _ = jax.lax.fori_loop(0, iterations, body, (u, lo, hi))
+    return u
+
+
+def _kappa(eta):
+    return 1.0 + (4.0 / 3.0) * _boundary_a(eta)
+
+
+@jax.custom_jvp
+def _albedo_from_total(total, eta):
+    u = _solve_u(total, _kappa(eta))
+    return 1.0 - u * u / 3.0
+
+
+@_albedo_from_total.defjvp
+def _albedo_from_total_jvp(primals, tangents):
+    total, eta = primals
+    t_total, t_eta = tangents
+    kappa, t_kappa = jax.jvp(_kappa, (eta,), (t_eta,))
+    u = _solve_u(total, kappa)
+    alpha = 1.0 - u * u / 3.0
+    # Implicit function theorem on R(u, kappa) = total, in u where R is analytic (dR/du < 0 on [0, sqrt 3]).
+    _, dr_du = _total_of_u(u, kappa)
+    dr_dkappa_t = 0.5 * alpha * (-u * jnp.exp(-kappa * u)) * t_kappa
+    du = (t_total - dr_dkappa_t) / dr_du
+    return alpha, -(2.0 / 3.0) * u * du
+
+
+def albedo_from_total(total: ArrayLike, eta: ArrayLike) -> Float[Array, "..."]:
+    """Reduced albedo alpha' whose dipole total diffuse reflectance (:func:`dipole_total`) is ``total``.
+
+    Exact inverse of :func:`total_from_albedo` (safeguarded Newton in u = sqrt(3(1 - alpha')), where R is
+    analytic, to machine precision), differentiable by the implicit function theorem.
+
+    Args:
+        total: total diffuse reflectance in [0, 1).
+        eta: relative refractive index (>= 1).
+    """
+    check_range("total", total, 0.0, 1.0, hi_open=True)
+    check_range("eta", eta, 1.0, float("inf"), hi_open=True)
+    total, eta = jnp.broadcast_arrays(jnp.asarray(total), jnp.asarray(eta))
+    dtype = jnp.result_type(total, eta, float)
+    return _albedo_from_total(total.astype(dtype), eta.astype(dtype))
