@@ -20,6 +20,7 @@ from ._grain import (
     grain_size_um as grain_size_um,
     roughness_from_grain as roughness_from_grain,
 )
+from ._measurement import Measurement as Measurement, Provenance as Provenance
 from ._reflectance import reflectance_components as reflectance_components, reflectance_factor as reflectance_factor
 
 __version__ = "0.1.0"
