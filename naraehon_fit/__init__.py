@@ -21,6 +21,8 @@ from ._grain import (
     roughness_from_grain as roughness_from_grain,
 )
 from ._measurement import Measurement as Measurement, Provenance as Provenance
+from ._readers import InputWarning as InputWarning, read_measurement as read_measurement
+from ._config import Config as Config, load_config as load_config
 from ._reflectance import reflectance_components as reflectance_components, reflectance_factor as reflectance_factor
 
 __version__ = "0.1.0"

@@ -1,6 +1,7 @@
 """Options of the model and of the fit, as they appear under ``model:`` and ``fit:`` in a config file.
 
-Unknown keys are errors (``extra="forbid"``)."""
+Unknown keys are errors (``extra="forbid"``). Every bound below is a bound of a reparametrisation (the fitter maps
+an unconstrained number through log, softplus or a scaled sigmoid onto the open interval): nothing is clipped."""
 
 from __future__ import annotations
 
@@ -8,16 +9,83 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-__all__ = ["ModelOptions", "FitOptions", "WavelengthGrid"]
+__all__ = ["ModelOptions", "FitOptions", "WavelengthGrid", "Bounds"]
 
 
 class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
 
+class Bounds(_Strict):
+    """An open interval (lo, hi) in physical units, for a sigmoid reparametrisation."""
+
+    lo: float
+    hi: float
+
+    @model_validator(mode="after")
+    def _ordered(self):
+        if not self.hi > self.lo:
+            raise ValueError(f"hi ({self.hi}) must be greater than lo ({self.lo})")
+        return self
+
+
 class ModelOptions(_Strict):
+    """What is fitted (the ``model:`` section).
+
+    Attributes:
+        grain_law: ``paper`` (R_d (d_ref/d)^1), ``power`` (R_d (d_ref/d)^k, k fitted) or ``scattering``
+            (sigma_s'(d) = sigma_s'_ref (d_ref/d)^gamma, gamma fitted, no darkening factor).
+        beckmann_normalization: ``unit`` (default, normalised Eq. 8) or ``paper`` (Eq. 8 as printed).
+        spectral_basis: ``grid`` (one coefficient per fit wavelength) or ``bspline`` (a clamped cubic B-spline
+            with ``n_basis`` coefficients over the fit range) for logit alpha'(lambda) and log sigma_t'(lambda).
+        n_basis: number of B-spline coefficients (``bspline`` only; >= 4).
+        eta_model: ``scalar`` (one eta) or ``cauchy`` (eta(lambda) = A + B / lambda^2, lambda in µm).
+        d_ref_um: reference grain size of the grain laws, µm; default the geometric mean of the series' sizes.
+            Under ``paper``/``power`` it is part of the model (MODEL.md note 4), so give it when comparing fits.
+        fixed: parameters held fixed at the given physical value (any of eta, m_ref, beta, k, gamma,
+            eta_A, eta_B).
+        instrument_scale: nuisance factor multiplying a whole spectrum, for relative data: ``none``, ``shared``
+            (one for the series) or ``per_measurement``.
+        eta_bounds, m_ref_bounds, beta_bounds, k_bounds, gamma_bounds, scale_bounds: open intervals of the
+            sigmoid reparametrisations (physical units).
+        sigma_t_bounds_per_mm: open interval of sigma_t' = sigma_a + sigma_s' (mm^-1), a sigmoid in log sigma_t'.
+    """
+
     grain_law: Literal["paper", "power", "scattering"] = "paper"
     beckmann_normalization: Literal["unit", "paper"] = "unit"
+    spectral_basis: Literal["grid", "bspline"] = "grid"
+    n_basis: int = Field(default=8, ge=4)
+    eta_model: Literal["scalar", "cauchy"] = "scalar"
+    d_ref_um: float | None = Field(default=None, gt=0)
+    fixed: dict[Literal["eta", "m_ref", "beta", "k", "gamma", "eta_A", "eta_B"], float] = Field(default_factory=dict)
+    instrument_scale: Literal["none", "shared", "per_measurement"] = "none"
+    eta_bounds: Bounds = Bounds(lo=1.0, hi=3.0)
+    m_ref_bounds: Bounds = Bounds(lo=0.01, hi=1.5)
+    beta_bounds: Bounds = Bounds(lo=-3.0, hi=3.0)
+    k_bounds: Bounds = Bounds(lo=-1.0, hi=4.0)
+    gamma_bounds: Bounds = Bounds(lo=-3.0, hi=3.0)
+    scale_bounds: Bounds = Bounds(lo=0.2, hi=5.0)
+    sigma_t_bounds_per_mm: Bounds = Bounds(lo=1e-2, hi=1e5)
+
+    @model_validator(mode="after")
+    def _consistent(self):
+        if self.eta_bounds.lo < 1.0:
+            raise ValueError(f"eta_bounds.lo={self.eta_bounds.lo} must be >= 1 (the dipole's domain)")
+        for name in ("m_ref", "scale"):
+            b = getattr(self, f"{name}_bounds")
+            if b.lo <= 0:
+                raise ValueError(f"{name}_bounds.lo={b.lo} must be > 0")
+        if self.sigma_t_bounds_per_mm.lo <= 0:
+            raise ValueError(f"sigma_t_bounds_per_mm.lo={self.sigma_t_bounds_per_mm.lo} must be > 0")
+        bounds = {"eta": self.eta_bounds, "m_ref": self.m_ref_bounds, "beta": self.beta_bounds,
+                  "k": self.k_bounds, "gamma": self.gamma_bounds}
+        for name, value in self.fixed.items():
+            b = bounds.get(name)
+            if b is not None and not (b.lo < value < b.hi):
+                raise ValueError(f"fixed.{name}={value} is outside its bounds ({b.lo}, {b.hi})")
+        if "eta" in self.fixed and self.eta_model == "cauchy":
+            raise ValueError("fixed.eta needs eta_model: scalar (fix eta_A / eta_B for the Cauchy model)")
+        return self
 
 
 class WavelengthGrid(_Strict):
@@ -35,4 +103,31 @@ class WavelengthGrid(_Strict):
 
 
 class FitOptions(_Strict):
+    """How it is fitted (the ``fit:`` section).
+
+    Attributes:
+        wavelength_nm: the fit grid.
+        solver: ``lm`` (Levenberg--Marquardt, default) or ``dogleg``.
+        rtol, atol: the solver's relative/absolute tolerances on steps and on the cost.
+        max_steps: iteration cap; hitting it is a failed fit.
+        multistart: number of starts (1 = the data-driven start only; others perturb its length scale and
+            scalar parameters deterministically from ``seed``).
+        seed: seed of the extra starts.
+        weighting: ``std`` (residuals divided by the measurement std where given) or ``none``.
+        start_sigma_t_per_mm: the start's sigma_t' (mm^-1); default 1 / d_ref (the grain size as mean free path).
+        start_eta, start_m_ref: the start's eta and m_ref.
+        rcond: relative singular-value cut-off of the Jacobian: directions below it are flagged singular.
+    """
+
     wavelength_nm: WavelengthGrid = WavelengthGrid(start=400.0, stop=700.0, step=10.0)
+    solver: Literal["lm", "dogleg"] = "lm"
+    rtol: float = Field(default=1e-10, gt=0)
+    atol: float = Field(default=1e-12, gt=0)
+    max_steps: int = Field(default=400, ge=1)
+    multistart: int = Field(default=1, ge=1)
+    seed: int = 0
+    weighting: Literal["std", "none"] = "std"
+    start_sigma_t_per_mm: float | None = Field(default=None, gt=0)
+    start_eta: float = Field(default=1.6, gt=1)
+    start_m_ref: float = Field(default=0.3, gt=0)
+    rcond: float = Field(default=1e-8, gt=0, lt=1)

@@ -21,10 +21,48 @@ __all__ = [
 ]
 
 
-def diffuse_fresnel_reflectance(eta: ArrayLike) -> Float[Array, "..."]:
-    """F_dr(eta) = -1.440/eta^2 + 0.710/eta + 0.668 + 0.0636 eta (the fit used with Eq. 4)."""
-    eta = jnp.asarray(eta)
+# Above this index Jensen's polynomial fit of F_dr is replaced by the exact value: the two agree here (to 1e-16;
+# their slopes differ by 1.4 %), and the fit grows past 1 at eta ~ 3.848, which would make A negative.
+_ETA_FDR_SWITCH = 1.986050961701865672
+
+
+def _fdr_fit(eta):
+    """Jensen et al. 2001's fit F_dr = -1.440/eta^2 + 0.710/eta + 0.668 + 0.0636 eta (MODEL.md, Eq. 4)."""
     return -1.440 / (eta * eta) + 0.710 / eta + 0.668 + 0.0636 * eta
+
+
+def _fdr_exact(eta):
+    r"""Exact internal diffuse Fresnel reflectance of a smooth interface of relative index eta > 1:
+    :math:`F_{dr} = 1 - (1 - ar F)/\eta^2`, with :math:`ar F = 2\int_0^1 F(\mu,\eta)\,\mu\,d\mu` the external
+    hemispherical average of Eq. (7) in its classical closed form (Walsh; Stern 1964). Cancels near eta = 1:
+    used only for eta > _ETA_FDR_SWITCH."""
+    n = eta
+    n2 = n * n
+    n4m1 = (n2 - 1.0) * (n2 + 1.0)
+    fbar = (
+        0.5
+        + (n - 1.0) * (3.0 * n + 1.0) / (6.0 * (n + 1.0) ** 2)
+        + n2 * (n2 - 1.0) ** 2 / (n2 + 1.0) ** 3 * jnp.log((n - 1.0) / (n + 1.0))
+        - 2.0 * n * n2 * (n2 + 2.0 * n - 1.0) / ((n2 + 1.0) * n4m1)
+        + 8.0 * n2 * n2 * (n2 * n2 + 1.0) / ((n2 + 1.0) * n4m1 * n4m1) * jnp.log(n)
+    )
+    return 1.0 - (1.0 - fbar) / n2
+
+
+def diffuse_fresnel_reflectance(eta: ArrayLike) -> Float[Array, "..."]:
+    """Internal diffuse Fresnel reflectance F_dr(eta) of the dipole's boundary condition (Eq. 4), dimensionless.
+
+    For eta <= 1.98605 (every material of Jensen 2001 and the pigments here) it is the fit used with Eq. (4),
+    F_dr = -1.440/eta^2 + 0.710/eta + 0.668 + 0.0636 eta. Above, where that fit drifts from the exact value (by
+    0.016 at eta = 3) and then exceeds 1 (eta > 3.848, A < 0: the dipole breaks down), the exact hemispherical
+    average of the Fresnel reflectance is used; the switch is at the index where the two agree, so F_dr is
+    continuous (its slope changes by 1.4 %).
+    """
+    eta = jnp.asarray(eta)
+    high = eta > _ETA_FDR_SWITCH
+    # Double where: the exact form has log(0) at eta = 1, which must not reach the gradient of the fit branch.
+    eta_high = jnp.where(high, eta, 2.0)
+    return jnp.where(high, _fdr_exact(eta_high), _fdr_fit(eta))
 
 
 def _boundary_a(eta):
@@ -108,13 +146,55 @@ def dipole_profile(
     return alpha / (4.0 * math.pi) * (pole(z_r) + pole(z_v))
 
 
-def _disk_pole(a, z, sigma_tr):
-    """e^{-s z} - z e^{-s d}/d for d = sqrt(a^2+z^2), written without cancellation at small a:
-    (d - z)/d e^{-s z} - (z/d) e^{-s z} expm1(-s (d - z)), with d - z = a^2/(d + z)."""
+def _expm1_ratio(x):
+    """(1 - e^{-x})/x for x >= 0, equal to 1 at x = 0 (double where)."""
+    small = x == 0
+    xs = jnp.where(small, 1.0, x)
+    return jnp.where(small, 1.0, -jnp.expm1(-xs) / xs)
+
+
+@jax.custom_jvp
+def _disk_pole(a, z, s):
+    r"""One pole's share of the disk integral, :math:`P = e^{-\sigma z} - z e^{-\sigma d}/d`, with
+    :math:`\sigma = \sqrt{s}` (s = sigma_tr^2) and d = sqrt(a^2 + z^2).
+
+    Written without cancellation at small a: with :math:`\Delta = d - z = a^2/(d + z)`,
+    :math:`P = e^{-\sigma z}\,[\Delta/d - (z/d)\,\mathrm{expm1}(-\sigma\Delta)]`.
+
+    P is analytic in s (the terms odd in sigma cancel between its two exponentials), so its derivative is
+    given in closed form (below) rather than through sqrt(s), whose derivative is infinite at s = 0
+    (sigma_a = 0); this keeps d/d sigma_a of the disk exact and finite there.
+    """
+    sigma = jnp.sqrt(s)
     d = jnp.sqrt(a * a + z * z)
     dmz = (a * a) / (d + z)
-    e = jnp.exp(-sigma_tr * z)
-    return e * (dmz / d) - (z / d) * e * jnp.expm1(-sigma_tr * dmz)
+    e = jnp.exp(-sigma * z)
+    return e * (dmz / d) - (z / d) * e * jnp.expm1(-sigma * dmz)
+
+
+@_disk_pole.defjvp
+def _disk_pole_jvp(primals, tangents):
+    r"""Partial derivatives of P, each written as a sum of terms of one sign:
+
+    * dP/da = z a (1 + sigma d) e^{-sigma d} / d^3 (= 2 pi a times this pole's share of R_d, as it must);
+    * dP/dz = -e^{-sigma z} [sigma (1 - e^{-sigma Delta}) + e^{-sigma Delta} a^2 (sigma/d^2 + 1/d^3)];
+    * dP/ds = (1/(2 sigma)) dP/dsigma = -(z Delta / 2) e^{-sigma z} (1 - e^{-sigma Delta})/(sigma Delta).
+    """
+    a, z, s = primals
+    ta, tz, ts = tangents
+    sigma = jnp.sqrt(s)
+    d2 = a * a + z * z
+    d = jnp.sqrt(d2)
+    dmz = (a * a) / (d + z)
+    e = jnp.exp(-sigma * z)
+    edelta = jnp.exp(-sigma * dmz)
+    em1 = jnp.expm1(-sigma * dmz)
+    p = e * (dmz / d) - (z / d) * e * em1
+    ed = e * edelta  # e^{-sigma d}
+    dp_da = z * a * (1.0 + sigma * d) * ed / (d2 * d)
+    dp_dz = -e * (sigma * (-em1) + edelta * (a * a) * (sigma / d2 + 1.0 / (d2 * d)))
+    dp_ds = -0.5 * z * dmz * e * _expm1_ratio(sigma * dmz)
+    return p, dp_da * ta + dp_dz * tz + dp_ds * ts
 
 
 def dipole_disk(
@@ -139,7 +219,8 @@ def dipole_disk(
     sigma_tr = _safe_sqrt(sigma_tr2)
     finite = jnp.isfinite(a)
     a_safe = jnp.where(finite, a, 1.0)
-    part = _disk_pole(a_safe, z_r, sigma_tr) + _disk_pole(a_safe, z_v, sigma_tr)
+    a_safe, z_r, z_v, sigma_tr2 = jnp.broadcast_arrays(a_safe, z_r, z_v, sigma_tr2)
+    part = _disk_pole(a_safe, z_r, sigma_tr2) + _disk_pole(a_safe, z_v, sigma_tr2)
     total = jnp.exp(-sigma_tr * z_r) + jnp.exp(-sigma_tr * z_v)
     return 0.5 * alpha * jnp.where(finite, part, total)
 

@@ -33,8 +33,18 @@ def check_normalization(normalization: str) -> float:
     raise ValueError(f"normalization={normalization!r}: valid values are 'unit' and 'paper'")
 
 
+def _beckmann_tan2(tan2, m, factor):
+    """Beckmann D from t = tan^2(delta) >= 0: D = k (1 + t)^2 exp(-t/m^2) / m^2, since 1/cos^4 = (1 + t)^2.
+
+    Evaluated in log space (no overflow of (1 + t)^2 or 1/m^2 before the exponential decays); t is capped at
+    1e30 inside the logarithm only, where exp(-t/m^2) is already 0 for any m <= 1e13, so that t = inf gives 0."""
+    log_d = -tan2 / (m * m) - 2.0 * jnp.log(m) + 2.0 * jnp.log1p(jnp.minimum(tan2, 1e30))
+    return factor * jnp.exp(log_d)
+
+
 def _beckmann_unchecked(c, m, factor):
-    """Beckmann D for c = cos(delta) = n.h and roughness m, evaluated in log space (no overflow of 1/c^4)."""
+    """Beckmann D for c = cos(delta) = n.h and roughness m, evaluated in log space (no overflow of 1/c^4);
+    0 for c <= 0."""
     c = jnp.asarray(c)
     m = jnp.asarray(m)
     pos = c > 0
@@ -115,7 +125,12 @@ def _torrance_sparrow_unchecked(wi, wo, m, eta, factor):
     above = (cos_i > 0) & (cos_o > 0)
     ci = jnp.where(above, cos_i, 1.0)
     co = jnp.where(above, cos_o, 1.0)
-    d = _beckmann_unchecked(n_dot_h, m, factor)
+    # tan^2(delta) from the unnormalised half vector s = wi + wo, (s_x^2 + s_y^2)/s_z^2: unlike 1/c^2 - 1 it does
+    # not cancel near the mirror direction, where D is steepest for small m.
+    s = wi + wo
+    sz = jnp.where(above, s[..., 2], 1.0)
+    tan2 = (s[..., 0] ** 2 + s[..., 1] ** 2) / (sz * sz)
+    d = _beckmann_tan2(tan2, m, factor)
     g = _vcavity_unchecked(n_dot_h, co, ci, o_dot_h)
     f = _fresnel_unchecked(jnp.clip(o_dot_h, 0.0, 1.0), eta)
     fr = d * g * f / (4.0 * ci * co)

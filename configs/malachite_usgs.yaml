@@ -1,0 +1,63 @@
+# REAL data: the USGS Spectral Library 7 malachite HS254 grain-size series (Kokaly et al. 2017, USGS Data
+# Series 1035, doi:10.5066/F7RR1WDJ), AVIRIS-1995 convolved, absolute reflectance (AREF), 0..1.
+# The data are not copied into this repository: they are read from ../shared/data beside the clone
+# (override with --data-root or NARAEHON_DATA).
+#
+# Grain sizes. A USGS fraction is a sieve range, not a mean size; the representative size chosen per
+# fraction (an ASSUMPTION, stated per entry) is the geometric mean of its bounds, sqrt(lo * hi):
+#   74-250 um -> 136 um; 250-1200 um -> 548 um;
+#   "< 74 um": the < 5 um fines of the same sample are their own record (HS254.1B), so the lower bound is
+#     taken as 5 um -> sqrt(5 * 74) = 19.2 um;
+#   "< 5 um": no lower bound is known; we take 2.5 um, the middle of 0-5 um.
+#
+# Geometry. The ASD records (ASDFR) were measured with a bidirectional fore-optic set-up; USGS gives no angles
+# per record. We ASSUME 30 deg incidence / 0 deg (nadir) view, and illumination much wider than the
+# diffusion length (a lamp spot of centimetres: spot_radius_mm null, the dipole's total). With wide
+# illumination sigma_a and sigma_s' are identified only through the grain law tying the fractions together.
+#
+# The Beckman record of the 74-250 um fraction (HS254.3B BECKb) is left out: it is the same fraction as the
+# ASD record below, measured with an integrating sphere (directional-hemispherical, specular included), and
+# including it would give one fraction double weight with a different instrument. To use it, add:
+#   - file: usgs_splib07/splib07_av95_pigment_minerals.csv
+#     column: "Malachite HS254.3B BECKb AREF"
+#     grain_size_um: 136
+#     geometry: {incidence_deg: 8, view_deg: 0, spot_radius_mm: null, kind: hemispherical}  # ASSUMED 8 deg
+#
+# The AVIRIS bands of the file come from overlapping spectrometers (687.0 nm is followed by 664.3 nm, 1268.99 nm
+# by 1252.36 nm): wavelength_overlap: drop keeps the first spectrometer's bands and drops the later overlapping
+# ones with a warning. The last band (2508.2 nm) is empty in the ASD records: outside the fit range it is
+# dropped with a warning.
+pigment: malachite-usgs-hs254
+description: "USGS splib07 malachite HS254 grain-size series (real measurements, ASD records)"
+data_root: ../../shared/data
+defaults:
+  format: csv
+  file: usgs_splib07/splib07_av95_pigment_minerals.csv
+  wavelength_column: wavelength_nm
+  wavelength_overlap: drop
+  unit: fraction
+  geometry: {incidence_deg: 30, view_deg: 0, azimuth_deg: 180, spot_radius_mm: null, kind: bidirectional}
+  sample: {source: "USGS splib07, AVIRIS-1995 convolution, AREF", sample_id: HS254}
+measurements:
+  - column: "Malachite HS254.1B ASDFRb AREF"
+    label: "HS254.1B < 5 um"
+    grain_size_um: 2.5
+    grain_size_note: "fraction < 5 um; 2.5 um assumed (middle of 0-5 um)"
+  - column: "Malachite HS254.2B ASDFRb AREF"
+    label: "HS254.2B < 74 um"
+    grain_size_um: 19.2
+    grain_size_note: "fraction < 74 um; sqrt(5 * 74) um assumed (the < 5 um fines are HS254.1B)"
+  - column: "Malachite HS254.3B ASDFRb AREF"
+    label: "HS254.3B 74-250 um"
+    grain_size_um: 136
+    grain_size_note: "fraction 74-250 um; geometric mean of the bounds"
+  - column: "Malachite HS254.4B ASDFRb AREF"
+    label: "HS254.4B 250-1200 um"
+    grain_size_um: 548
+    grain_size_note: "fraction 250-1200 um; geometric mean of the bounds"
+model:
+  grain_law: scattering
+  beckmann_normalization: unit
+fit:
+  wavelength_nm: {start: 400, stop: 700, step: 10}
+output: ../out/malachite-usgs-hs254

@@ -1,0 +1,910 @@
+"""The least-squares fit of a pigment's grain series (issue 4; MODEL.md).
+
+One parameter set per pigment, shared by every grain of the series, is mapped to a spectrum per measurement by
+:func:`naraehon_fit._model.predict_spectrum` (the single place the grain laws live). The parameters are
+
+* per wavelength (or per coefficient of a smooth basis): the reduced albedo alpha'(lambda) at the reference
+  grain size through a logistic, and sigma_t'(lambda) = sigma_a + sigma_s' through a sigmoid in log sigma_t'
+  (so sigma_a = (1 - alpha') sigma_t', sigma_s' = alpha' sigma_t', both positive by construction). This choice
+  separates what broad illumination determines (alpha') from what it does not (the length scale sigma_t'),
+  MODEL.md "Two consequences";
+* eta (or the Cauchy A, B), the roughness law m_ref and beta, the grain law's k or gamma, each through a scaled
+  sigmoid onto its open interval;
+* optional instrument scales (nuisance) for relative data.
+
+Bounds are reparametrisations, never clipping. The residuals are jit-compiled; the solver is optimistix's
+Levenberg--Marquardt (or Dogleg) with forward-mode Jacobians, started from the data (per wavelength the measured
+diffuse level gives alpha' by :func:`naraehon_fit.optics.albedo_from_total`). The covariance is the SVD
+pseudo-inverse of J^T J at the solution; directions with singular values below ``rcond`` are flagged, and every
+physical quantity is reported with its 1 sigma and whether the data determined it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float
+
+from ._errors import InputError
+from ._geometry import Geometry
+from ._grain import grain_size_um as _table_size
+from ._measurement import Measurement
+from ._model import PigmentParameters, predict_spectrum
+from ._options import FitOptions, ModelOptions
+
+__all__ = [
+    "FitProblem",
+    "FitResult",
+    "FitFailed",
+    "Parametrisation",
+    "fit_pigment",
+    "fit_grid",
+]
+
+# Open interval of the Cauchy coefficient B of eta(lambda) = A + B / lambda^2, µm^2 (minerals: ~0.005--0.02).
+ETA_B_BOUNDS = (0.0, 0.1)
+# A physical quantity whose gradient has more than this relative weight on a singular direction is "undetermined".
+NULL_LOADING_TOL = 1e-3
+# Relative 1 sigma above which a determined quantity is reported as "poorly determined".
+POOR_REL_SIGMA = 0.5
+
+
+class FitFailed(RuntimeError):
+    """The solver did not converge (CLI exit status 1). Carries the solver's status message."""
+
+    def __init__(self, message: str, *, status: str = "", steps: int | None = None):
+        super().__init__(message)
+        self.status = status
+        self.steps = steps
+
+
+# --- reparametrisations -------------------------------------------------------------------------------------
+
+
+def _bounded(u, lo, hi):
+    """lo + (hi - lo) sigmoid(u): R -> (lo, hi)."""
+    return lo + (hi - lo) * jax.nn.sigmoid(u)
+
+
+def _unbounded(x, lo, hi):
+    """Inverse of :func:`_bounded` (numpy, for starts)."""
+    p = (np.asarray(x, dtype=np.float64) - lo) / (hi - lo)
+    p = np.clip(p, 1e-12, 1 - 1e-12)  # a start on the boundary is moved inside (starts only, not the fit)
+    return np.log(p) - np.log1p(-p)
+
+
+def _log_bounded(u, lo, hi):
+    """exp(log lo + (log hi - log lo) sigmoid(u)): R -> (lo, hi), uniform in log."""
+    return jnp.exp(_bounded(u, math.log(lo), math.log(hi)))
+
+
+def _log_unbounded(x, lo, hi):
+    return _unbounded(np.log(x), math.log(lo), math.log(hi))
+
+
+def _bspline_basis(x: np.ndarray, n_basis: int, degree: int = 3) -> np.ndarray:
+    """Clamped B-spline basis (Cox--de Boor) on [x[0], x[-1]] with uniform interior knots: shape (len(x), n_basis).
+    Rows sum to one (partition of unity)."""
+    a, b = float(x[0]), float(x[-1])
+    n_interior = n_basis - degree - 1
+    interior = np.linspace(a, b, n_interior + 2)[1:-1] if n_interior > 0 else np.array([])
+    t = np.concatenate([np.full(degree + 1, a), interior, np.full(degree + 1, b)])
+    xx = np.clip(x, a, b)
+    # degree 0
+    basis = np.zeros((x.size, t.size - 1))
+    for i in range(t.size - 1):
+        if t[i] < t[i + 1]:
+            basis[:, i] = (xx >= t[i]) & (xx < t[i + 1])
+    last = np.nonzero(t[:-1] < t[1:])[0][-1]
+    basis[xx == b, last] = 1.0
+    for p in range(1, degree + 1):
+        new = np.zeros((x.size, t.size - 1 - p))
+        for i in range(t.size - 1 - p):
+            d1 = t[i + p] - t[i]
+            d2 = t[i + p + 1] - t[i + 1]
+            left = (xx - t[i]) / d1 * basis[:, i] if d1 > 0 else 0.0
+            right = (t[i + p + 1] - xx) / d2 * basis[:, i + 1] if d2 > 0 else 0.0
+            new[:, i] = left + right
+        basis = new
+    return basis
+
+
+# --- the parametrisation ------------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Parametrisation:
+    """Map between the unconstrained vector theta and the physical parameters (static: no arrays traced).
+
+    Attributes:
+        wavelength_nm: the fit grid, nm.
+        model: the model options.
+        d_ref_um: the reference grain size, µm.
+        n_scales: number of instrument-scale nuisance parameters.
+        names: the name of every entry of theta.
+    """
+
+    wavelength_nm: np.ndarray
+    model: ModelOptions
+    d_ref_um: float
+    n_scales: int
+    names: tuple[str, ...]
+    slices: dict[str, slice]
+    basis: np.ndarray | None  # (n_wl, n_basis) or None for the per-wavelength grid
+
+    @staticmethod
+    def build(wavelength_nm: np.ndarray, model: ModelOptions, d_ref_um: float, n_scales: int) -> Parametrisation:
+        wl = np.asarray(wavelength_nm, dtype=np.float64)
+        if model.spectral_basis == "grid":
+            basis = None
+            n_b = wl.size
+            spectral = [f"{lam:g}nm" for lam in wl]
+        else:
+            if model.n_basis > wl.size:
+                raise InputError(
+                    f"n_basis={model.n_basis} exceeds the {wl.size} wavelengths of the fit grid",
+                    key="model.n_basis",
+                )
+            basis = _bspline_basis(wl, model.n_basis)
+            n_b = model.n_basis
+            spectral = [f"c{i}" for i in range(n_b)]
+        names: list[str] = []
+        slices: dict[str, slice] = {}
+
+        def add(block: str, labels: Sequence[str]):
+            slices[block] = slice(len(names), len(names) + len(labels))
+            names.extend(f"{block}[{lab}]" if len(labels) > 1 or lab else block for lab in labels)
+
+        add("logit_albedo", spectral)
+        add("log_sigma_t", spectral)
+        for s in _scalar_names(model):
+            if s not in model.fixed:
+                add(s, [""])
+        if n_scales:
+            add("scale", [str(i) for i in range(n_scales)] if n_scales > 1 else [""])
+        return Parametrisation(wl, model, float(d_ref_um), n_scales, tuple(names), slices, basis)
+
+    @property
+    def size(self) -> int:
+        return len(self.names)
+
+    def _spectral(self, c):
+        return c if self.basis is None else jnp.asarray(self.basis, c.dtype) @ c
+
+    def _scalar(self, theta, name):
+        m = self.model
+        if name in m.fixed:
+            return jnp.asarray(m.fixed[name], theta.dtype)
+        u = theta[self.slices[name]][0]
+        if name == "eta":
+            return _bounded(u, m.eta_bounds.lo, m.eta_bounds.hi)
+        if name == "eta_A":
+            return _bounded(u, m.eta_bounds.lo, m.eta_bounds.hi)
+        if name == "eta_B":
+            return _bounded(u, *ETA_B_BOUNDS)
+        if name == "m_ref":
+            return _log_bounded(u, m.m_ref_bounds.lo, m.m_ref_bounds.hi)
+        b = getattr(m, f"{name}_bounds")
+        return _bounded(u, b.lo, b.hi)
+
+    def eta_of(self, theta, wavelength_nm=None):
+        """eta (scalar) or eta(lambda) = A + B / lambda_µm^2 (Cauchy) on ``wavelength_nm`` (default the fit grid)."""
+        if self.model.eta_model == "scalar":
+            return self._scalar(theta, "eta")
+        wl = self.wavelength_nm if wavelength_nm is None else wavelength_nm
+        lam_um = jnp.asarray(wl, theta.dtype) * 1e-3
+        return self._scalar(theta, "eta_A") + self._scalar(theta, "eta_B") / (lam_um * lam_um)
+
+    def to_physical(self, theta: Float[Array, " n"]) -> tuple[PigmentParameters, Float[Array, " n_scales"]]:
+        """theta -> (PigmentParameters at d_ref, instrument scales)."""
+        m = self.model
+        albedo = jax.nn.sigmoid(self._spectral(theta[self.slices["logit_albedo"]]))
+        b = m.sigma_t_bounds_per_mm
+        sigma_t = _log_bounded(self._spectral(theta[self.slices["log_sigma_t"]]), b.lo, b.hi)
+        one = jnp.ones((), theta.dtype)
+        k = self._scalar(theta, "k") if m.grain_law == "power" else one
+        gamma = self._scalar(theta, "gamma") if m.grain_law == "scattering" else 0.0 * one
+        params = PigmentParameters(
+            sigma_a=(1.0 - albedo) * sigma_t,
+            sigma_s_prime=albedo * sigma_t,
+            eta=self.eta_of(theta),
+            m_ref=self._scalar(theta, "m_ref"),
+            beta=self._scalar(theta, "beta"),
+            k=k,
+            gamma=gamma,
+            d_ref_um=self.d_ref_um,
+        )
+        if self.n_scales:
+            sb = m.scale_bounds
+            scales = _log_bounded(theta[self.slices["scale"]], sb.lo, sb.hi)
+        else:
+            scales = jnp.ones((0,), theta.dtype)
+        return params, scales
+
+    def quantities(self, theta) -> dict[str, Array]:
+        """The reported physical quantities (name -> array), all functions of theta (for error propagation)."""
+        p, scales = self.to_physical(theta)
+        albedo = p.sigma_s_prime / (p.sigma_a + p.sigma_s_prime)
+        q = {
+            "sigma_a": p.sigma_a,
+            "sigma_s_prime": p.sigma_s_prime,
+            "albedo": albedo,
+            "sigma_t": p.sigma_a + p.sigma_s_prime,
+        }
+        if self.model.eta_model == "scalar":
+            q["eta"] = p.eta
+        else:
+            q["eta_A"] = self._scalar(theta, "eta_A")
+            q["eta_B"] = self._scalar(theta, "eta_B")
+            q["eta"] = p.eta
+        q["m_ref"] = p.m_ref
+        q["beta"] = p.beta
+        if self.model.grain_law == "power":
+            q["k"] = p.k
+        if self.model.grain_law == "scattering":
+            q["gamma"] = p.gamma
+        if self.n_scales:
+            q["scale"] = scales
+        return q
+
+    def fixed_quantities(self) -> dict[str, float]:
+        out = {k: float(v) for k, v in self.model.fixed.items()}
+        if self.model.grain_law == "paper":
+            out["k"] = 1.0
+        return out
+
+    def theta_from_physical(self, albedo, sigma_t, scalars: dict[str, float], scales) -> np.ndarray:
+        """Unconstrained theta for given physical values (starts; values on a bound are moved inside)."""
+        m = self.model
+        theta = np.zeros(self.size)
+        a = _unbounded(np.clip(albedo, 1e-9, 1 - 1e-9), 0.0, 1.0)
+        b = m.sigma_t_bounds_per_mm
+        t = _log_unbounded(np.broadcast_to(sigma_t, self.wavelength_nm.shape), b.lo, b.hi)
+        if self.basis is not None:
+            a = np.linalg.lstsq(self.basis, a, rcond=None)[0]
+            t = np.linalg.lstsq(self.basis, t, rcond=None)[0]
+        theta[self.slices["logit_albedo"]] = a
+        theta[self.slices["log_sigma_t"]] = t
+        for name in _scalar_names(m):
+            if name in m.fixed:
+                continue
+            v = scalars[name]
+            if name in ("eta", "eta_A"):
+                u = _unbounded(v, m.eta_bounds.lo, m.eta_bounds.hi)
+            elif name == "eta_B":
+                u = _unbounded(v, *ETA_B_BOUNDS)
+            elif name == "m_ref":
+                u = _log_unbounded(v, m.m_ref_bounds.lo, m.m_ref_bounds.hi)
+            else:
+                bb = getattr(m, f"{name}_bounds")
+                u = _unbounded(v, bb.lo, bb.hi)
+            theta[self.slices[name]] = u
+        if self.n_scales:
+            sb = m.scale_bounds
+            theta[self.slices["scale"]] = _log_unbounded(np.asarray(scales), sb.lo, sb.hi)
+        return theta
+
+
+def _scalar_names(model: ModelOptions) -> list[str]:
+    names = ["eta"] if model.eta_model == "scalar" else ["eta_A", "eta_B"]
+    names += ["m_ref", "beta"]
+    if model.grain_law == "power":
+        names.append("k")
+    if model.grain_law == "scattering":
+        names.append("gamma")
+    return names
+
+
+UNITS = {
+    "sigma_a": "mm^-1",
+    "sigma_s_prime": "mm^-1",
+    "sigma_t": "mm^-1",
+    "albedo": "1",
+    "eta": "1",
+    "eta_A": "1",
+    "eta_B": "um^2",
+    "m_ref": "1",
+    "beta": "1",
+    "k": "1",
+    "gamma": "1",
+    "scale": "1",
+}
+
+DESCRIPTIONS = {
+    "sigma_a": "absorption coefficient at d_ref",
+    "sigma_s_prime": "reduced scattering coefficient at d_ref",
+    "sigma_t": "reduced extinction sigma_a + sigma_s' at d_ref",
+    "albedo": "reduced albedo alpha' at d_ref",
+    "eta": "relative refractive index",
+    "eta_A": "Cauchy A of eta(lambda) = A + B/lambda^2",
+    "eta_B": "Cauchy B of eta(lambda) = A + B/lambda^2 (lambda in um)",
+    "m_ref": "Beckmann roughness at d_ref",
+    "beta": "roughness exponent, m = m_ref (d/d_ref)^beta",
+    "k": "darkening exponent, R_d (d_ref/d)^k",
+    "gamma": "scattering exponent, sigma_s'(d) = sigma_s'_ref (d_ref/d)^gamma",
+    "scale": "instrument scale (nuisance)",
+}
+
+
+# --- the data -----------------------------------------------------------------------------------------------
+
+
+def fit_grid(fit: FitOptions) -> np.ndarray:
+    """The fit wavelengths, nm: start..stop inclusive in steps of step."""
+    g = fit.wavelength_nm
+    n = int(math.floor((g.stop - g.start) / g.step + 1e-9)) + 1
+    return g.start + g.step * np.arange(n)
+
+
+def _label(m: Measurement, i: int) -> str:
+    if m.provenance is not None and m.provenance.path:
+        return str(m.provenance.path)
+    return f"measurement {i}"
+
+
+def _on_grid(m: Measurement, wl: np.ndarray, i: int) -> tuple[np.ndarray, np.ndarray | None]:
+    """Values (and std) of ``m`` on the fit grid: exact when the grids agree, else linear interpolation inside
+    the measured range only (a fit range beyond the data is an error naming both ranges)."""
+    mw = m.wavelength_nm
+    if mw.shape == wl.shape and np.allclose(mw, wl, rtol=0, atol=1e-6):
+        return m.values, m.std
+    lo, hi = float(mw[0]), float(mw[-1])
+    if wl[0] < lo - 1e-6 or wl[-1] > hi + 1e-6:
+        raise InputError(
+            f"the fit range {wl[0]:g}-{wl[-1]:g} nm extends beyond the measured range {lo:g}-{hi:g} nm",
+            file=_label(m, i),
+        )
+    ok = np.isfinite(m.values)
+    v = np.interp(wl, mw[ok], m.values[ok])
+    s = None if m.std is None else np.interp(wl, mw[ok], m.std[ok])
+    return v, s
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class _Group:
+    """Measurements sharing one geometry (vmapped over grain sizes)."""
+
+    geometry: Geometry
+    index: np.ndarray  # positions in the measurement list
+    d_um: np.ndarray
+    scale_index: np.ndarray
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class FitProblem:
+    """A prepared least-squares problem: data on the fit grid, the parametrisation and the residual function.
+
+    ``residuals(theta)`` is (model - data) / std (or model - data) flattened over measurements and wavelengths;
+    ``log_likelihood(theta)`` = -1/2 |residuals|^2 (Gaussian, up to a constant) for a sampler (issue 5).
+    """
+
+    param: Parametrisation
+    measurements: tuple[Measurement, ...]
+    wavelength_nm: np.ndarray
+    y: np.ndarray  # (n_meas, n_wl)
+    weight: np.ndarray  # (n_meas, n_wl), 1/std or 1
+    weighted: bool
+    d_um: np.ndarray  # (n_meas,)
+    groups: tuple[_Group, ...]
+    labels: tuple[str, ...]
+
+    @property
+    def n_data(self) -> int:
+        return int(self.y.size)
+
+    def predict_all(self, theta, dtype=None) -> Array:
+        """Model spectra for every measurement, (n_meas, n_wl), scales applied."""
+        params, scales = self.param.to_physical(theta)
+        law = self.param.model.grain_law
+        norm = self.param.model.beckmann_normalization
+        out = [None] * len(self.measurements)
+        rows = []
+        for g in self.groups:
+            d = jnp.asarray(g.d_um, theta.dtype)
+            pred = jax.vmap(lambda di, geom=g.geometry: predict_spectrum(params, geom, di, law, norm))(d)
+            if self.param.n_scales:
+                pred = pred * scales[jnp.asarray(g.scale_index)][:, None]
+            rows.append(pred)
+        order = np.concatenate([g.index for g in self.groups])
+        stacked = jnp.concatenate(rows, axis=0)
+        inv = np.empty_like(order)
+        inv[order] = np.arange(order.size)
+        del out
+        return stacked[jnp.asarray(inv)]
+
+    def residuals(self, theta, y=None, weight=None):
+        y = self.y if y is None else y
+        weight = self.weight if weight is None else weight
+        return ((self.predict_all(theta) - y) * weight).ravel()
+
+    def log_likelihood(self, theta):
+        r = self.residuals(theta)
+        return -0.5 * jnp.sum(r * r)
+
+
+def _scale_count(model: ModelOptions, n_meas: int) -> int:
+    return {"none": 0, "shared": 1, "per_measurement": n_meas}[model.instrument_scale]
+
+
+def prepare(measurements: Sequence[Measurement], model: ModelOptions, fit: FitOptions) -> FitProblem:
+    """Check the measurements and put them on the fit grid (errors are :class:`InputError`)."""
+    if not measurements:
+        raise InputError("no measurements to fit", key="measurements")
+    wl = fit_grid(fit)
+    ys, ws, ds, labels = [], [], [], []
+    has_std = [m.std is not None for m in measurements]
+    weighted = fit.weighting == "std" and all(has_std)
+    if fit.weighting == "std" and any(has_std) and not all(has_std):
+        missing = [_label(m, i) for i, m in enumerate(measurements) if m.std is None]
+        raise InputError(
+            f"a std is given for some measurements but not for {', '.join(missing)}; give it for all or set "
+            f"fit.weighting: none",
+            key="fit.weighting",
+        )
+    for i, m in enumerate(measurements):
+        label = _label(m, i)
+        try:
+            d = _table_size(m.grain, m.grain_size_um)
+        except ValueError as e:
+            raise InputError(str(e), file=label, key="grain_size_um") from None
+        v, s = _on_grid(m, wl, i)
+        if not np.all(np.isfinite(v)):
+            raise InputError("values on the fit grid contain NaN or Inf", file=label)
+        w = np.ones_like(v)
+        if weighted:
+            if not np.all(np.isfinite(s)) or np.any(s <= 0):
+                raise InputError("std on the fit grid must be finite and > 0", file=label, key="std")
+            w = 1.0 / s
+        ys.append(v)
+        ws.append(w)
+        ds.append(d)
+        labels.append(label)
+    ds = np.asarray(ds)
+    d_ref = model.d_ref_um if model.d_ref_um is not None else float(np.exp(np.mean(np.log(ds))))
+    n_scales = _scale_count(model, len(measurements))
+    param = Parametrisation.build(wl, model, d_ref, n_scales)
+    if model.grain_law in ("power", "scattering") and np.unique(ds).size < 2:
+        raise InputError(
+            f"grain_law {model.grain_law!r} fits an exponent of the grain size: it needs at least two distinct "
+            f"grain sizes (got {np.unique(ds).size})",
+            key="model.grain_law",
+        )
+    by_geom: dict[Geometry, list[int]] = {}
+    for i, m in enumerate(measurements):
+        by_geom.setdefault(m.geometry, []).append(i)
+    groups = []
+    for geom, idx in by_geom.items():
+        idx = np.asarray(idx)
+        sidx = np.zeros(idx.size, dtype=int) if n_scales == 1 else idx.copy()
+        groups.append(_Group(geom, idx, ds[idx], sidx))
+    return FitProblem(
+        param, tuple(measurements), wl, np.stack(ys), np.stack(ws), weighted, ds, tuple(groups), tuple(labels)
+    )
+
+
+# --- the start ----------------------------------------------------------------------------------------------
+
+
+def _start_theta(problem: FitProblem, fit: FitOptions) -> np.ndarray:
+    """The data-driven start: with eta, m_ref from the options, beta = 0 and k = 1 (gamma = 0), the measured
+    level minus the specular part, divided by the boundary transmittances and the grain law's darkening, is the
+    diffuse reflectance; per wavelength :func:`albedo_from_total` turns its mean over the series into alpha'."""
+    from ._reflectance import reflectance_components
+    from .optics import albedo_from_total
+
+    param = problem.param
+    m = param.model
+    eta0 = m.fixed.get("eta", m.fixed.get("eta_A", fit.start_eta))
+    eta0 = float(np.clip(eta0, m.eta_bounds.lo + 1e-3, m.eta_bounds.hi - 1e-3))
+    m0 = float(m.fixed.get("m_ref", fit.start_m_ref))
+    beta0 = float(m.fixed.get("beta", 0.0))
+    k0 = 1.0 if m.grain_law != "scattering" else 0.0
+    if m.grain_law == "power":
+        k0 = float(m.fixed.get("k", 1.0))
+    diffuse = np.empty_like(problem.y)
+    for g in problem.groups:
+        for j, d in zip(g.index, g.d_um):
+            rough = m0 * (d / param.d_ref_um) ** beta0
+            # With sigma_a -> 0 the diffuse part of the dipole is alpha'-free: the ratio subsurface / total
+            # is the boundary transmittance product the measurement applies.
+            from .optics import dipole_total
+
+            spec, sub = reflectance_components(g.geometry, 1e-9, 1.0, eta0, rough, m.beckmann_normalization)
+            t = float(sub) / float(dipole_total(1e-9, 1.0, eta0))
+            dark = (param.d_ref_um / d) ** k0
+            diffuse[j] = (problem.y[j] - float(spec)) / (t * dark)
+    level = np.clip(np.mean(diffuse, axis=0), 1e-4, 0.95)
+    albedo = np.asarray(albedo_from_total(level, eta0))
+    sigma_t = fit.start_sigma_t_per_mm or 1.0 / (param.d_ref_um * 1e-3)
+    scalars = {"eta": eta0, "eta_A": eta0, "eta_B": 0.01, "m_ref": m0, "beta": beta0, "k": 1.0, "gamma": 0.0}
+    scalars = {**scalars, **{k: v for k, v in m.fixed.items()}}
+    return param.theta_from_physical(albedo, sigma_t, scalars, np.ones(param.n_scales))
+
+
+def _extra_starts(problem: FitProblem, theta0: np.ndarray, n: int, seed: int) -> np.ndarray:
+    """Deterministic perturbations of the start: the length scale sigma_t' over two decades, the scalars by
+    O(1) in their unconstrained coordinates."""
+    rng = np.random.default_rng(seed)
+    out = [theta0]
+    sl = problem.param.slices
+    scalar_idx = [i for i, nm in enumerate(problem.param.names) if "[" not in nm and not nm.startswith("scale")]
+    for _ in range(n - 1):
+        th = theta0.copy()
+        th[sl["log_sigma_t"]] += rng.uniform(-2.0, 2.0)
+        th[scalar_idx] += rng.normal(0.0, 0.7, len(scalar_idx))
+        out.append(th)
+    return np.stack(out)
+
+
+# --- the solve ----------------------------------------------------------------------------------------------
+
+
+def _solver(fit: FitOptions):
+    import optimistix as optx
+
+    if fit.solver == "lm":
+        return optx.LevenbergMarquardt(rtol=fit.rtol, atol=fit.atol)
+    return optx.Dogleg(rtol=fit.rtol, atol=fit.atol)
+
+
+def _make_solve(problem: FitProblem, fit: FitOptions) -> Callable:
+    """A jitted (theta0s, y, weight) -> per start: theta, result code, steps, cost; for the best start: the
+    residual vector, the Jacobian, and the Jacobian of the physical quantities."""
+    import optimistix as optx
+
+    solver = _solver(fit)
+
+    def fn(theta, args):
+        y, w = args
+        return problem.residuals(theta, y, w)
+
+    def one(theta0, y, w):
+        sol = optx.least_squares(
+            fn, solver, theta0, args=(y, w), options={"jac": "fwd"}, max_steps=fit.max_steps, throw=False
+        )
+        r = fn(sol.value, (y, w))
+        return sol.value, sol.result._value, sol.stats["num_steps"], 0.5 * jnp.sum(r * r)
+
+    def flat_q(theta):
+        return jnp.concatenate([jnp.ravel(v) for v in problem.param.quantities(theta).values()])
+
+    @jax.jit
+    def solve(theta0s, y, w):
+        thetas, codes, steps, costs = jax.vmap(one, in_axes=(0, None, None))(theta0s, y, w)
+        ok = codes == optx.RESULTS.successful._value
+        best = jnp.argmin(jnp.where(ok, costs, jnp.inf))
+        best = jnp.where(jnp.any(ok), best, jnp.argmin(costs))
+        theta = thetas[best]
+        r = fn(theta, (y, w))
+        jac = jax.jacfwd(fn)(theta, (y, w))
+        jq = jax.jacfwd(flat_q)(theta)
+        return thetas, codes, steps, costs, best, r, jac, flat_q(theta), jq
+
+    return solve
+
+
+def _status_message(code: int) -> str:
+    import optimistix as optx
+
+    try:
+        msg = optx.RESULTS._index_to_message[int(code)]
+    except Exception:  # pragma: no cover - depends on optimistix internals
+        msg = f"result code {int(code)}"
+    return msg or "successful"
+
+
+# --- the result ---------------------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Quantity:
+    """A physical quantity with its 1 sigma: ``sigma`` is NaN where the data do not determine it (a singular
+    direction of the Jacobian), ``determined`` says which."""
+
+    name: str
+    value: np.ndarray
+    sigma: np.ndarray
+    determined: np.ndarray
+    unit: str
+    fixed: bool = False
+
+    def to_json(self) -> dict:
+        def lst(a, f=float):
+            a = np.asarray(a)
+            if a.ndim == 0:
+                v = a.item()
+                return None if (isinstance(v, float) and not math.isfinite(v)) else f(v)
+            return [None if (isinstance(v, float) and not math.isfinite(v)) else f(v) for v in a.tolist()]
+
+        return {
+            "value": lst(self.value),
+            "sigma": lst(self.sigma),
+            "determined": lst(self.determined, bool),
+            "unit": self.unit,
+            "fixed": self.fixed,
+            "description": DESCRIPTIONS.get(self.name, ""),
+        }
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class FitResult:
+    """A converged fit (a non-converged one raises :class:`FitFailed`).
+
+    Attributes:
+        problem: the prepared problem (data, parametrisation, residuals).
+        params: the fitted PigmentParameters (at d_ref).
+        scales: the instrument scales (empty if none).
+        theta: the unconstrained solution; cov_theta its covariance (pseudo-inverse; NaN-free).
+        quantities: name -> Quantity, physical units with 1 sigma.
+        model_spectra: (n_meas, n_wl) fitted spectra on the fit grid.
+        cost: 1/2 sum of squared (weighted) residuals; chi2 = 2 cost.
+        bic: Bayesian information criterion.
+        singular_values: of the (weighted) Jacobian; n_singular how many fall below rcond.
+        null_directions: (n_theta, n_singular) the singular directions in theta.
+        solver: steps, status, starts.
+        timings: seconds per stage.
+    """
+
+    problem: FitProblem
+    params: PigmentParameters
+    scales: np.ndarray
+    theta: np.ndarray
+    cov_theta: np.ndarray
+    quantities: dict[str, Quantity]
+    model_spectra: np.ndarray
+    cost: float
+    bic: float
+    residual_scale: float
+    singular_values: np.ndarray
+    null_directions: np.ndarray
+    solver: dict[str, Any]
+    timings: dict[str, float]
+
+    converged: bool = True
+
+    @property
+    def wavelength_nm(self) -> np.ndarray:
+        return self.problem.wavelength_nm
+
+    @property
+    def grain_law(self) -> str:
+        return self.problem.param.model.grain_law
+
+    @property
+    def n_params(self) -> int:
+        return self.problem.param.size
+
+    def undetermined(self) -> list[str]:
+        """Names (with wavelength where spectral) of quantities the data do not determine."""
+        out = []
+        for q in self.quantities.values():
+            det = np.atleast_1d(q.determined)
+            if det.size == 1:
+                if not det[0]:
+                    out.append(q.name)
+            elif not det.all():
+                n_bad = int((~det).sum())
+                out.append(f"{q.name} ({n_bad}/{det.size} wavelengths)")
+        return out
+
+    def poorly_determined(self) -> list[str]:
+        out = []
+        for q in self.quantities.values():
+            if q.fixed:
+                continue
+            v = np.atleast_1d(q.value)
+            s = np.atleast_1d(q.sigma)
+            det = np.atleast_1d(q.determined)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                poor = det & (s > POOR_REL_SIGMA * np.abs(v))
+            if poor.any():
+                out.append(q.name if v.size == 1 else f"{q.name} ({int(poor.sum())}/{v.size} wavelengths)")
+        return out
+
+    def predict(
+        self,
+        grain_size_um: float,
+        geometry: Geometry | None = None,
+        wavelength_nm: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Spectrum of a grain size (µm), measured or not, with the fitted parameters (see :class:`FittedModel`)."""
+        return self.fitted_model().predict(grain_size_um, geometry, wavelength_nm)
+
+    def fitted_model(self) -> FittedModel:
+        from ._predict import FittedModel
+
+        p = self.params
+        return FittedModel(
+            wavelength_nm=self.wavelength_nm,
+            sigma_a=np.asarray(p.sigma_a),
+            sigma_s_prime=np.asarray(p.sigma_s_prime),
+            eta=np.asarray(p.eta),
+            eta_cauchy=(
+                None
+                if self.problem.param.model.eta_model == "scalar"
+                else (float(self.quantities["eta_A"].value), float(self.quantities["eta_B"].value))
+            ),
+            m_ref=float(p.m_ref),
+            beta=float(p.beta),
+            k=float(p.k),
+            gamma=float(p.gamma),
+            d_ref_um=p.d_ref_um,
+            grain_law=self.grain_law,
+            normalization=self.problem.param.model.beckmann_normalization,
+            geometry=self.problem.measurements[0].geometry,
+        )
+
+
+def _summarise(problem: FitProblem, theta, r, jac, qflat, jq, fit: FitOptions):
+    """Covariance by SVD pseudo-inverse; propagation to the physical quantities; flags."""
+    n, p = jac.shape
+    u, s, vt = np.linalg.svd(jac, full_matrices=False)
+    smax = s[0] if s.size else 0.0
+    keep = s > fit.rcond * smax
+    rank = int(keep.sum())
+    rss = float(r @ r)
+    if problem.weighted:
+        s2 = 1.0
+    else:
+        dof = max(n - rank, 1)
+        s2 = rss / dof
+    v = vt.T
+    vk = v[:, keep]
+    cov = s2 * (vk / (s[keep] ** 2)) @ vk.T
+    vnull = v[:, ~keep]
+    var_q = np.einsum("ij,jk,ik->i", jq, cov, jq)
+    norm_g = np.linalg.norm(jq, axis=1)
+    load = np.linalg.norm(jq @ vnull, axis=1) if vnull.size else np.zeros(jq.shape[0])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rel_load = np.where(norm_g > 0, load / norm_g, 0.0)
+    determined = rel_load < NULL_LOADING_TOL
+    sigma_q = np.where(determined, np.sqrt(np.maximum(var_q, 0.0)), np.nan)
+    return cov, s, vnull, rank, s2, sigma_q, determined
+
+
+def fit_pigment(
+    measurements: Sequence[Measurement],
+    model: ModelOptions | None = None,
+    fit: FitOptions | None = None,
+    *,
+    progress: Callable[[str], None] | None = None,
+) -> FitResult:
+    """Fit one shared parameter set to a pigment's grain series.
+
+    Args:
+        measurements: the series (any geometries; grain sizes from ``grain_size_um`` or Table 1).
+        model: the model options (grain law, basis, eta model, d_ref, fixed parameters, nuisance scales).
+        fit: the fit options (grid, solver, tolerances, starts, weighting).
+        progress: optional callback receiving a short message per stage.
+
+    Returns:
+        A converged :class:`FitResult`.
+
+    Raises:
+        InputError: bad input (missing sizes, fit range beyond the data, ...).
+        FitFailed: the solver did not converge from any start.
+    """
+    model = model or ModelOptions()
+    fit = fit or FitOptions()
+    say = progress or (lambda msg: None)
+    timings: dict[str, float] = {}
+    t0 = time.perf_counter()
+    problem = prepare(measurements, model, fit)
+    theta0 = _start_theta(problem, fit)
+    starts = _extra_starts(problem, theta0, fit.multistart, fit.seed)
+    timings["prepare_s"] = time.perf_counter() - t0
+    say(f"solving {problem.param.size} parameters on {problem.n_data} data points ({fit.solver}, "
+        f"{starts.shape[0]} start{'s' if starts.shape[0] > 1 else ''})")
+    t1 = time.perf_counter()
+    solve = _make_solve(problem, fit)
+    out = solve(jnp.asarray(starts), jnp.asarray(problem.y), jnp.asarray(problem.weight))
+    thetas, codes, steps, costs, best, r, jac, qflat, jq = (np.asarray(o) for o in jax.block_until_ready(out))
+    timings["solve_s"] = time.perf_counter() - t1
+    best = int(best)
+    import optimistix as optx
+
+    ok_code = int(optx.RESULTS.successful._value)
+    code = int(codes[best])
+    solver_stats = {
+        "solver": "LevenbergMarquardt" if fit.solver == "lm" else "Dogleg",
+        "jacobian": "forward-mode (jax.jacfwd)",
+        "rtol": fit.rtol,
+        "atol": fit.atol,
+        "max_steps": fit.max_steps,
+        "starts": int(starts.shape[0]),
+        "best_start": best,
+        "steps": int(steps[best]),
+        "status": _status_message(code),
+        "per_start": [
+            {"steps": int(st), "cost": float(c), "status": _status_message(cd)}
+            for st, c, cd in zip(steps, costs, codes)
+        ],
+    }
+    if code != ok_code or not np.all(np.isfinite(thetas[best])) or not math.isfinite(float(costs[best])):
+        raise FitFailed(
+            f"the {solver_stats['solver']} solver did not converge from any of {starts.shape[0]} start(s): "
+            f"{solver_stats['status']} after {int(steps[best])} steps (max_steps={fit.max_steps})",
+            status=solver_stats["status"],
+            steps=int(steps[best]),
+        )
+    t2 = time.perf_counter()
+    theta = thetas[best]
+    cov, sv, vnull, rank, s2, sigma_q, determined = _summarise(problem, theta, r, jac, qflat, jq, fit)
+    param = problem.param
+    qnames = list(param.quantities(jnp.asarray(theta)).items())
+    quantities: dict[str, Quantity] = {}
+    pos = 0
+    for name, val in qnames:
+        val = np.asarray(val)
+        size = val.size
+        sl = slice(pos, pos + size)
+        pos += size
+        shape = val.shape
+        quantities[name] = Quantity(
+            name, val, sigma_q[sl].reshape(shape), determined[sl].reshape(shape), UNITS.get(name, "1")
+        )
+    for name, value in param.fixed_quantities().items():
+        if name not in quantities:
+            quantities[name] = Quantity(
+                name, np.asarray(value), np.asarray(0.0), np.asarray(True), UNITS.get(name, "1"), fixed=True
+            )
+        else:
+            q = quantities[name]
+            quantities[name] = dataclasses.replace(q, sigma=np.zeros_like(q.sigma), fixed=True)
+    params, scales = param.to_physical(jnp.asarray(theta))
+    spectra = np.asarray(problem.predict_all(jnp.asarray(theta)))
+    cost = float(costs[best])
+    n = problem.n_data
+    if problem.weighted:
+        bic = 2.0 * cost + param.size * math.log(n)
+    else:
+        bic = n * math.log(max(2.0 * cost, 1e-300) / n) + param.size * math.log(n)
+    timings["covariance_s"] = time.perf_counter() - t2
+    solver_stats["rank"] = rank
+    solver_stats["n_parameters"] = param.size
+    solver_stats["n_data"] = n
+    return FitResult(
+        problem=problem,
+        params=params,
+        scales=np.asarray(scales),
+        theta=theta,
+        cov_theta=cov,
+        quantities=quantities,
+        model_spectra=spectra,
+        cost=cost,
+        bic=float(bic),
+        residual_scale=math.sqrt(s2),
+        singular_values=sv,
+        null_directions=vnull,
+        solver=solver_stats,
+        timings=timings,
+    )
+
+
+def compare_laws(
+    measurements: Sequence[Measurement],
+    model: ModelOptions | None = None,
+    fit: FitOptions | None = None,
+    *,
+    laws: Sequence[str] = ("paper", "power", "scattering"),
+    progress: Callable[[str], None] | None = None,
+) -> list[tuple[str, FitResult | FitFailed]]:
+    """Fit every grain law to the same data; returns (law, result or the failure), best (lowest BIC) first."""
+    model = model or ModelOptions()
+    out: list[tuple[str, FitResult | FitFailed]] = []
+    for law in laws:
+        opts = model.model_copy(update={"grain_law": law})
+        if law == "paper" and "k" in opts.fixed:
+            opts = opts.model_copy(update={"fixed": {a: b for a, b in opts.fixed.items() if a != "k"}})
+        try:
+            out.append((law, fit_pigment(measurements, opts, fit, progress=progress)))
+        except FitFailed as e:
+            out.append((law, e))
+    return sorted(out, key=lambda lr: lr[1].bic if isinstance(lr[1], FitResult) else math.inf)
