@@ -69,43 +69,52 @@ def _in(points, lo, hi):
     return pts
 
 
-def reflected_incident(theta_o: float, m: float, eta: float, tol: float = 1e-13) -> float:
-    """Route (a): int f_r(o, i) cos(theta_i) d omega_i over the upper hemisphere (theta_o in radians)."""
+def _incident_inner(ti: float, theta_o: float, m: float, eta: float, tol: float) -> float:
+    """int_0^{2 pi} f_r(o, i) cos(theta_i) sin(theta_i) d(dphi) at incident polar angle ti."""
     c, s = math.cos(theta_o), math.sin(theta_o)
     wo = np.array([s, 0.0, c])
+    si, ci = math.sin(ti), math.cos(ti)
 
-    def integrand(dphi, ti):
-        si, ci = math.sin(ti), math.cos(ti)
+    def integrand(dphi):
         wi = np.array([si * math.cos(dphi), si * math.sin(dphi), ci])
         return float(brdf(wi, wo, m, eta)) * ci * si
 
-    def inner(ti):
-        si, ci = math.sin(ti), math.cos(ti)
-        if s * si < 1e-300:
-            return 2.0 * math.pi * integrand(0.0, ti)
-        kinks = []
-        for num in (2 * c * c - 1 + c * ci, math.cos(2 * ti) + c * ci):
-            u = num / (s * si)
-            if -1 < u < 1:
-                kinks.append(math.acos(u))
-        # The Beckmann peak around the mirror direction dphi = pi: a tilt d of h out of the plane of incidence
-        # turns i by ~ 2 d (o.h) / sin(theta_i), with o.h ~ cos(theta_o) near the mirror direction: the lobe
-        # narrows in azimuth towards grazing angles. Give quad both scales.
-        peak = []
-        for w in (2.0 * m / max(si, 1e-3), 2.0 * m * max(c, 1e-6) / max(si, 1e-3)):
-            peak += [math.pi - k * w for k in (0.25, 0.5, 1, 2, 4, 8)]
-        pts = [0.0] + _in(kinks + peak, 0.0, math.pi) + [math.pi]
-        tot = 0.0
-        for a, b in zip(pts[:-1], pts[1:]):
-            tot += integrate.quad(integrand, a, b, args=(ti,), epsabs=tol * 1e-2, epsrel=tol, limit=400)[0]
-        return 2.0 * tot
+    if s * si < 1e-300:
+        return 2.0 * math.pi * integrand(0.0)
+    kinks = []
+    for num in (2 * c * c - 1 + c * ci, math.cos(2 * ti) + c * ci):
+        u = num / (s * si)
+        if -1 < u < 1:
+            kinks.append(math.acos(u))
+    # The Beckmann peak around the mirror direction dphi = pi: a tilt d of h out of the plane of incidence
+    # turns i by ~ 2 d (o.h) / sin(theta_i), with o.h = cos((theta_o + theta_i)/2) in the plane: the lobe
+    # narrows in azimuth towards grazing angles. Give quad both scales.
+    oh = math.cos(0.5 * (theta_o + ti))
+    peak = []
+    for w in (2.0 * m / max(si, 1e-3), 2.0 * m * max(oh, 1e-6) / max(si, 1e-3)):
+        peak += [math.pi - k * w for k in (0.25, 0.5, 1, 2, 4, 8)]
+    pts = [0.0] + _in(kinks + peak, 0.0, math.pi) + [math.pi]
+    tot = 0.0
+    for a, b in zip(pts[:-1], pts[1:]):
+        tot += integrate.quad(integrand, a, b, epsabs=tol * 1e-2, epsrel=tol, limit=400)[0]
+    return 2.0 * tot
 
+
+def reflected_incident(theta_o: float, m: float, eta: float, tol: float = 1e-13) -> float:
+    """Route (a): int f_r(o, i) cos(theta_i) d omega_i over the upper hemisphere (theta_o in radians)."""
     crit = [theta_o, math.pi - 3 * theta_o, 3 * theta_o - math.pi, (math.pi - theta_o) / 3, (math.pi + theta_o) / 3]
     crit += [theta_o + k * 2 * m for k in (-8, -4, -2, -1, -0.5, 0.5, 1, 2, 4, 8)]
     pts = [0.0] + _in(crit, 0.0, math.pi / 2) + [math.pi / 2]
+    # Where a kink curve touches dphi = pi it sweeps through the narrow mirror lobe as sqrt(theta_i - theta*):
+    # theta_i = a + (b - a)(1 - cos(pi v))/2 turns those square roots at both ends of a piece into smooth terms.
+    def mapped(v, a, b):
+        return 0.5 * math.pi * math.sin(math.pi * v) * (b - a) * _incident_inner(
+            a + 0.5 * (b - a) * (1.0 - math.cos(math.pi * v)), theta_o, m, eta, tol
+        )
+
     tot = 0.0
     for a, b in zip(pts[:-1], pts[1:]):
-        tot += integrate.quad(inner, a, b, epsabs=tol * 1e-2, epsrel=tol, limit=400)[0]
+        tot += integrate.quad(mapped, 0.0, 1.0, args=(a, b), epsabs=tol * 1e-2, epsrel=tol, limit=400)[0]
     return tot
 
 

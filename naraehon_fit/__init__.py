@@ -24,5 +24,12 @@ from ._measurement import Measurement as Measurement, Provenance as Provenance
 from ._readers import InputWarning as InputWarning, read_measurement as read_measurement
 from ._config import Config as Config, load_config as load_config
 from ._reflectance import reflectance_components as reflectance_components, reflectance_factor as reflectance_factor
+from ._fit import (
+    FitFailed as FitFailed,
+    FitResult as FitResult,
+    compare_laws as compare_laws,
+    fit_pigment as fit_pigment,
+)
+from ._predict import FittedModel as FittedModel, load_fit as load_fit, predict as predict
 
 __version__ = "0.1.0"

@@ -24,6 +24,7 @@ from ._errors import InputError
 from ._geometry import Geometry
 from ._measurement import Measurement
 from ._options import FitOptions, ModelOptions
+from ._posterior_options import PosteriorOptions
 
 __all__ = ["Config", "MeasurementEntry", "GeometrySpec", "NoiseSpec", "load_config", "ENV_DATA_ROOT"]
 
@@ -107,6 +108,7 @@ class Config(_Strict):
     measurements: list[MeasurementEntry] = Field(min_length=1)
     model: ModelOptions = ModelOptions()
     fit: FitOptions = FitOptions()
+    posterior: PosteriorOptions = PosteriorOptions()
     output: str | None = None
 
     _path: pathlib.Path | None = PrivateAttr(None)

@@ -4,10 +4,11 @@ One parameter set per pigment, shared by every grain of the series, is mapped to
 :func:`naraehon_fit._model.predict_spectrum` (the single place the grain laws live). The parameters are
 
 * per wavelength (or per coefficient of a smooth basis): the reduced albedo alpha'(lambda) at the reference
-  grain size through a logistic, and sigma_t'(lambda) = sigma_a + sigma_s' through a sigmoid in log sigma_t'
-  (so sigma_a = (1 - alpha') sigma_t', sigma_s' = alpha' sigma_t', both positive by construction). This choice
-  separates what broad illumination determines (alpha') from what it does not (the length scale sigma_t'),
-  MODEL.md "Two consequences";
+  grain size through a logistic; the reduced scattering coefficient sigma_s'(lambda) through a sigmoid in
+  log sigma_s', by default on a cubic B-spline in log(lambda) with 4 coefficients (scattering is smooth in
+  wavelength; a power law sigma_s' ~ lambda^-b is exactly representable), per wavelength on request; then
+  sigma_a = sigma_s' (1 - alpha')/alpha', positive by construction. This separates what broad illumination
+  determines (alpha') from what it does not (the common length scale), MODEL.md "Two consequences";
 * eta (or the Cauchy A, B), the roughness law m_ref and beta, the grain law's k or gamma, each through a scaled
   sigmoid onto its open interval;
 * optional instrument scales (nuisance) for relative data.
@@ -137,24 +138,21 @@ class Parametrisation:
     n_scales: int
     names: tuple[str, ...]
     slices: dict[str, slice]
-    basis: np.ndarray | None  # (n_wl, n_basis) or None for the per-wavelength grid
+    basis: np.ndarray | None  # alpha': (n_wl, n_basis) or None for the per-wavelength grid
+    basis_s: np.ndarray | None  # sigma_s': (n_wl, n_scattering_basis) or None
 
     @staticmethod
     def build(wavelength_nm: np.ndarray, model: ModelOptions, d_ref_um: float, n_scales: int) -> Parametrisation:
         wl = np.asarray(wavelength_nm, dtype=np.float64)
-        if model.spectral_basis == "grid":
-            basis = None
-            n_b = wl.size
-            spectral = [f"{lam:g}nm" for lam in wl]
-        else:
-            if model.n_basis > wl.size:
-                raise InputError(
-                    f"n_basis={model.n_basis} exceeds the {wl.size} wavelengths of the fit grid",
-                    key="model.n_basis",
-                )
-            basis = _bspline_basis(wl, model.n_basis)
-            n_b = model.n_basis
-            spectral = [f"c{i}" for i in range(n_b)]
+        def make(kind, n, key):
+            if kind == "grid":
+                return None, [f"{lam:g}nm" for lam in wl]
+            if n > wl.size:
+                raise InputError(f"{key}={n} exceeds the {wl.size} wavelengths of the fit grid", key=f"model.{key}")
+            return _bspline_basis(np.log(wl), n), [f"c{i}" for i in range(n)]
+
+        basis_a, labels_a = make(model.spectral_basis, model.n_basis, "n_basis")
+        basis_s, labels_s = make(model.scattering_basis, model.n_scattering_basis, "n_scattering_basis")
         names: list[str] = []
         slices: dict[str, slice] = {}
 
@@ -162,21 +160,22 @@ class Parametrisation:
             slices[block] = slice(len(names), len(names) + len(labels))
             names.extend(f"{block}[{lab}]" if len(labels) > 1 or lab else block for lab in labels)
 
-        add("logit_albedo", spectral)
-        add("log_sigma_t", spectral)
+        add("logit_albedo", labels_a)
+        add("log_sigma_s", labels_s)
         for s in _scalar_names(model):
             if s not in model.fixed:
                 add(s, [""])
         if n_scales:
             add("scale", [str(i) for i in range(n_scales)] if n_scales > 1 else [""])
-        return Parametrisation(wl, model, float(d_ref_um), n_scales, tuple(names), slices, basis)
+        return Parametrisation(wl, model, float(d_ref_um), n_scales, tuple(names), slices, basis_a, basis_s)
 
     @property
     def size(self) -> int:
         return len(self.names)
 
-    def _spectral(self, c):
-        return c if self.basis is None else jnp.asarray(self.basis, c.dtype) @ c
+    @staticmethod
+    def _expand(basis, c):
+        return c if basis is None else jnp.asarray(basis, c.dtype) @ c
 
     def _scalar(self, theta, name):
         m = self.model
@@ -202,18 +201,26 @@ class Parametrisation:
         lam_um = jnp.asarray(wl, theta.dtype) * 1e-3
         return self._scalar(theta, "eta_A") + self._scalar(theta, "eta_B") / (lam_um * lam_um)
 
-    def to_physical(self, theta: Float[Array, " n"]) -> tuple[PigmentParameters, Float[Array, " n_scales"]]:
-        """theta -> (PigmentParameters at d_ref, instrument scales)."""
+    def spectral_values(self, theta) -> tuple[Array, Array]:
+        """(logit alpha'(lambda), unconstrained log sigma_s'(lambda)) on the fit grid (through the bases)."""
+        return (
+            self._expand(self.basis, theta[self.slices["logit_albedo"]]),
+            self._expand(self.basis_s, theta[self.slices["log_sigma_s"]]),
+        )
+
+    def to_physical(self, theta: Float[Array, " n"], spectral=None) -> tuple[PigmentParameters, Array]:
+        """theta -> (PigmentParameters at d_ref, instrument scales). ``spectral`` optionally overrides the
+        per-wavelength values of :meth:`spectral_values` (for the structured Jacobian)."""
         m = self.model
-        albedo = jax.nn.sigmoid(self._spectral(theta[self.slices["logit_albedo"]]))
-        b = m.sigma_t_bounds_per_mm
-        sigma_t = _log_bounded(self._spectral(theta[self.slices["log_sigma_t"]]), b.lo, b.hi)
+        a_wl, s_wl = self.spectral_values(theta) if spectral is None else spectral
+        b = m.sigma_s_bounds_per_mm
+        sigma_s = _log_bounded(s_wl, b.lo, b.hi)
         one = jnp.ones((), theta.dtype)
         k = self._scalar(theta, "k") if m.grain_law == "power" else one
         gamma = self._scalar(theta, "gamma") if m.grain_law == "scattering" else 0.0 * one
         params = PigmentParameters(
-            sigma_a=(1.0 - albedo) * sigma_t,
-            sigma_s_prime=albedo * sigma_t,
+            sigma_a=sigma_s * jnp.exp(-a_wl),  # sigma_s' (1 - alpha')/alpha' with alpha' = sigmoid(a)
+            sigma_s_prime=sigma_s,
             eta=self.eta_of(theta),
             m_ref=self._scalar(theta, "m_ref"),
             beta=self._scalar(theta, "beta"),
@@ -260,18 +267,19 @@ class Parametrisation:
             out["k"] = 1.0
         return out
 
-    def theta_from_physical(self, albedo, sigma_t, scalars: dict[str, float], scales) -> np.ndarray:
+    def theta_from_physical(self, albedo, sigma_s, scalars: dict[str, float], scales) -> np.ndarray:
         """Unconstrained theta for given physical values (starts; values on a bound are moved inside)."""
         m = self.model
         theta = np.zeros(self.size)
         a = _unbounded(np.clip(albedo, 1e-9, 1 - 1e-9), 0.0, 1.0)
-        b = m.sigma_t_bounds_per_mm
-        t = _log_unbounded(np.broadcast_to(sigma_t, self.wavelength_nm.shape), b.lo, b.hi)
+        b = m.sigma_s_bounds_per_mm
+        t = _log_unbounded(np.broadcast_to(sigma_s, self.wavelength_nm.shape), b.lo, b.hi)
         if self.basis is not None:
             a = np.linalg.lstsq(self.basis, a, rcond=None)[0]
-            t = np.linalg.lstsq(self.basis, t, rcond=None)[0]
+        if self.basis_s is not None:
+            t = np.linalg.lstsq(self.basis_s, t, rcond=None)[0]
         theta[self.slices["logit_albedo"]] = a
-        theta[self.slices["log_sigma_t"]] = t
+        theta[self.slices["log_sigma_s"]] = t
         for name in _scalar_names(m):
             if name in m.fixed:
                 continue
@@ -355,6 +363,9 @@ def _on_grid(m: Measurement, wl: np.ndarray, i: int) -> tuple[np.ndarray, np.nda
     mw = m.wavelength_nm
     if mw.shape == wl.shape and np.allclose(mw, wl, rtol=0, atol=1e-6):
         return m.values, m.std
+    if hasattr(m, "resample"):
+        r = m.resample(wl)
+        return r.values, r.std
     lo, hi = float(mw[0]), float(mw[-1])
     if wl[0] < lo - 1e-6 or wl[-1] > hi + 1e-6:
         raise InputError(
@@ -399,25 +410,29 @@ class FitProblem:
     def n_data(self) -> int:
         return int(self.y.size)
 
-    def predict_all(self, theta, dtype=None) -> Array:
-        """Model spectra for every measurement, (n_meas, n_wl), scales applied."""
-        params, scales = self.param.to_physical(theta)
+    def predict_all(self, theta, spectral=None) -> Array:
+        """Model spectra for every measurement, (n_meas, n_wl), instrument scales applied.
+
+        Per geometry, :func:`predict_spectrum` is evaluated once with the grain sizes as a column (it broadcasts),
+        so the boundary terms are computed once per grain and the dipole once per wavelength."""
+        params, scales = self.param.to_physical(theta, spectral)
         law = self.param.model.grain_law
         norm = self.param.model.beckmann_normalization
-        out = [None] * len(self.measurements)
         rows = []
         for g in self.groups:
-            d = jnp.asarray(g.d_um, theta.dtype)
-            pred = jax.vmap(lambda di, geom=g.geometry: predict_spectrum(params, geom, di, law, norm))(d)
+            d = jnp.asarray(g.d_um, theta.dtype)[:, None]
+            pred = jnp.broadcast_to(
+                predict_spectrum(params, g.geometry, d, law, norm), (g.d_um.size, self.wavelength_nm.size)
+            )
             if self.param.n_scales:
                 pred = pred * scales[jnp.asarray(g.scale_index)][:, None]
             rows.append(pred)
+        if len(rows) == 1:
+            return rows[0]
         order = np.concatenate([g.index for g in self.groups])
-        stacked = jnp.concatenate(rows, axis=0)
         inv = np.empty_like(order)
         inv[order] = np.arange(order.size)
-        del out
-        return stacked[jnp.asarray(inv)]
+        return jnp.concatenate(rows, axis=0)[jnp.asarray(inv)]
 
     def residuals(self, theta, y=None, weight=None):
         y = self.y if y is None else y
@@ -467,7 +482,7 @@ def prepare(measurements: Sequence[Measurement], model: ModelOptions, fit: FitOp
         ds.append(d)
         labels.append(label)
     ds = np.asarray(ds)
-    d_ref = model.d_ref_um if model.d_ref_um is not None else float(np.exp(np.mean(np.log(ds))))
+    d_ref = model.d_ref_um if model.d_ref_um is not None else float(np.min(ds))
     n_scales = _scale_count(model, len(measurements))
     param = Parametrisation.build(wl, model, d_ref, n_scales)
     if model.grain_law in ("power", "scattering") and np.unique(ds).size < 2:
@@ -492,100 +507,225 @@ def prepare(measurements: Sequence[Measurement], model: ModelOptions, fit: FitOp
 # --- the start ----------------------------------------------------------------------------------------------
 
 
-def _start_theta(problem: FitProblem, fit: FitOptions) -> np.ndarray:
-    """The data-driven start: with eta, m_ref from the options, beta = 0 and k = 1 (gamma = 0), the measured
-    level minus the specular part, divided by the boundary transmittances and the grain law's darkening, is the
-    diffuse reflectance; per wavelength :func:`albedo_from_total` turns its mean over the series into alpha'."""
+def _logit(p):
+    return jnp.log(p) - jnp.log1p(-p)
+
+
+def _start_theta_traced(problem: FitProblem, fit: FitOptions, y):
+    """The data-driven start (traced, inside the solve's jit): with eta and m_ref from the options, beta = 0 and
+    k = 1 (gamma = 0), the measured level minus the specular part, divided by the boundary transmittances and
+    the grain law's darkening, estimates the diffuse reflectance; per wavelength :func:`albedo_from_total` turns
+    its mean over the series into alpha'. sigma_s' starts at 1/d_ref (or ``fit.start_sigma_s_per_mm``).
+    Clamping here only places the start inside the domain; the fit itself is unclamped."""
     from ._reflectance import reflectance_components
-    from .optics import albedo_from_total
+    from .optics import albedo_from_total, dipole_total
 
     param = problem.param
     m = param.model
+    dt = y.dtype
     eta0 = m.fixed.get("eta", m.fixed.get("eta_A", fit.start_eta))
     eta0 = float(np.clip(eta0, m.eta_bounds.lo + 1e-3, m.eta_bounds.hi - 1e-3))
-    m0 = float(m.fixed.get("m_ref", fit.start_m_ref))
+    m0 = float(np.clip(m.fixed.get("m_ref", fit.start_m_ref), m.m_ref_bounds.lo * 1.001, m.m_ref_bounds.hi * 0.999))
     beta0 = float(m.fixed.get("beta", 0.0))
-    k0 = 1.0 if m.grain_law != "scattering" else 0.0
-    if m.grain_law == "power":
-        k0 = float(m.fixed.get("k", 1.0))
-    diffuse = np.empty_like(problem.y)
+    tiny = 1e-9
+    rows = [None] * len(problem.measurements)
     for g in problem.groups:
-        for j, d in zip(g.index, g.d_um):
-            rough = m0 * (d / param.d_ref_um) ** beta0
-            # With sigma_a -> 0 the diffuse part of the dipole is alpha'-free: the ratio subsurface / total
-            # is the boundary transmittance product the measurement applies.
-            from .optics import dipole_total
-
-            spec, sub = reflectance_components(g.geometry, 1e-9, 1.0, eta0, rough, m.beckmann_normalization)
-            t = float(sub) / float(dipole_total(1e-9, 1.0, eta0))
-            dark = (param.d_ref_um / d) ** k0
-            diffuse[j] = (problem.y[j] - float(spec)) / (t * dark)
-    level = np.clip(np.mean(diffuse, axis=0), 1e-4, 0.95)
-    albedo = np.asarray(albedo_from_total(level, eta0))
-    sigma_t = fit.start_sigma_t_per_mm or 1.0 / (param.d_ref_um * 1e-3)
+        d = jnp.asarray(g.d_um, dt)[:, None]
+        rough = m0 * (d / param.d_ref_um) ** beta0
+        wide = dataclasses.replace(g.geometry, spot_radius_mm=None)
+        spec, sub = reflectance_components(wide, tiny, 1.0, eta0, rough, m.beckmann_normalization)
+        trans = sub / dipole_total(tiny, 1.0, eta0)
+        est = (y[jnp.asarray(g.index)] - spec) / trans
+        for row, j in enumerate(g.index):
+            rows[j] = est[row]
+    est = jnp.stack(rows)  # (n_meas, n_wl): diffuse level of each grain
+    x = np.log(param.d_ref_um / problem.d_um)  # log(d_ref/d) per measurement
+    xc = x - x.mean()
+    sxx = float(xc @ xc)
+    eta_j = jnp.asarray(eta0, dt)
+    law = m.grain_law
+    exponent = None
+    if law == "scattering":
+        # sigma_s'(d) = sigma_s'_ref (d_ref/d)^gamma at fixed sigma_a: the odds alpha'/(1 - alpha') of each grain
+        # are the reference odds times (d_ref/d)^gamma, a straight line in log(d_ref/d): pooled slope = gamma.
+        alb = albedo_from_total(jnp.clip(est, 1e-4, 0.95), eta_j)
+        logit_j = _logit(jnp.clip(alb, 1e-9, 1 - 1e-9))
+        if "gamma" in m.fixed or sxx == 0.0:
+            exponent = jnp.asarray(m.fixed.get("gamma", 0.0), dt)
+        else:
+            exponent = jnp.mean(jnp.asarray(xc, dt) @ (logit_j - jnp.mean(logit_j, axis=0))) / sxx
+            gb = m.gamma_bounds
+            exponent = jnp.clip(exponent, gb.lo + 0.01 * (gb.hi - gb.lo), gb.hi - 0.01 * (gb.hi - gb.lo))
+        a = jnp.mean(logit_j - exponent * jnp.asarray(x, dt)[:, None], axis=0)
+    else:
+        # R_d (d_ref/d)^k: the log diffuse level is a straight line in log(d_ref/d) with slope k.
+        if law == "paper":
+            k0 = jnp.asarray(1.0, dt)
+        elif "k" in m.fixed or sxx == 0.0:
+            k0 = jnp.asarray(m.fixed.get("k", 1.0), dt)
+        else:
+            logd = jnp.log(jnp.clip(est, 1e-6, None))
+            k0 = jnp.mean(jnp.asarray(xc, dt) @ (logd - jnp.mean(logd, axis=0))) / sxx
+            kb = m.k_bounds
+            k0 = jnp.clip(k0, kb.lo + 0.01 * (kb.hi - kb.lo), kb.hi - 0.01 * (kb.hi - kb.lo))
+        exponent = k0
+        level = jnp.mean(est * jnp.exp(-k0 * jnp.asarray(x, dt))[:, None], axis=0)
+        alb = albedo_from_total(jnp.clip(level, 1e-4, 0.95), eta_j)
+        a = _logit(jnp.clip(alb, 1e-9, 1 - 1e-9))
+    sb = m.sigma_s_bounds_per_mm
+    st = fit.start_sigma_s_per_mm or 1.0 / (param.d_ref_um * 1e-3)
+    st = float(np.clip(st, sb.lo * 1.01, sb.hi / 1.01))
+    t = float(_log_unbounded(st, sb.lo, sb.hi)) * jnp.ones_like(a)
+    if param.basis is not None:
+        a = jnp.asarray(np.linalg.pinv(param.basis), dt) @ a
+    if param.basis_s is not None:
+        t = jnp.asarray(np.linalg.pinv(param.basis_s), dt) @ t
     scalars = {"eta": eta0, "eta_A": eta0, "eta_B": 0.01, "m_ref": m0, "beta": beta0, "k": 1.0, "gamma": 0.0}
-    scalars = {**scalars, **{k: v for k, v in m.fixed.items()}}
-    return param.theta_from_physical(albedo, sigma_t, scalars, np.ones(param.n_scales))
+    np_theta = param.theta_from_physical(
+        np.full(param.wavelength_nm.shape, 0.5), st, scalars, np.ones(param.n_scales)
+    )
+    theta = jnp.asarray(np_theta, dt)
+    theta = theta.at[param.slices["logit_albedo"]].set(a)
+    theta = theta.at[param.slices["log_sigma_s"]].set(t)
+    for name in ("k", "gamma"):
+        if name in param.slices:
+            bb = getattr(m, f"{name}_bounds")
+            theta = theta.at[param.slices[name]].set(_logit((exponent - bb.lo) / (bb.hi - bb.lo)))
+    return theta
 
 
-def _extra_starts(problem: FitProblem, theta0: np.ndarray, n: int, seed: int) -> np.ndarray:
-    """Deterministic perturbations of the start: the length scale sigma_t' over two decades, the scalars by
-    O(1) in their unconstrained coordinates."""
+def _start_offsets(problem: FitProblem, n: int, seed: int) -> np.ndarray:
+    """Deterministic perturbations of the start for multi-start (the first is zero): the length scale sigma_s'
+    over +-2 in its unconstrained coordinate, the scalars by O(1) in theirs."""
     rng = np.random.default_rng(seed)
-    out = [theta0]
+    out = np.zeros((n, problem.param.size))
     sl = problem.param.slices
     scalar_idx = [i for i, nm in enumerate(problem.param.names) if "[" not in nm and not nm.startswith("scale")]
-    for _ in range(n - 1):
-        th = theta0.copy()
-        th[sl["log_sigma_t"]] += rng.uniform(-2.0, 2.0)
-        th[scalar_idx] += rng.normal(0.0, 0.7, len(scalar_idx))
-        out.append(th)
-    return np.stack(out)
+    for i in range(1, n):
+        out[i, sl["log_sigma_s"]] = rng.uniform(-2.0, 2.0)
+        out[i, scalar_idx] = rng.normal(0.0, 0.7, len(scalar_idx))
+    return out
 
 
 # --- the solve ----------------------------------------------------------------------------------------------
 
 
 def _solver(fit: FitOptions):
+    import lineax as lx
     import optimistix as optx
 
     if fit.solver == "lm":
         return optx.LevenbergMarquardt(rtol=fit.rtol, atol=fit.atol)
-    return optx.Dogleg(rtol=fit.rtol, atol=fit.atol)
+    # The undamped dogleg sub-problem is rank-deficient where the data do not fix a direction: SVD handles it.
+    return optx.Dogleg(rtol=fit.rtol, atol=fit.atol, linear_solver=lx.SVD())
+
+
+def _residual_function(problem: FitProblem):
+    """The residuals as a function with an explicit Jacobian in its JVP rule.
+
+    optimistix linearises the residual function at several places of its loop; with this rule each
+    linearisation is the forward-mode Jacobian (``jax.jacfwd``, computed once) times the tangent, which keeps both
+    the compiled program and the per-step cost to one Jacobian."""
+
+    def plain(theta, y, w):
+        return problem.residuals(theta, y, w)
+
+    @jax.custom_jvp
+    def residuals(theta, y, w):
+        return plain(theta, y, w)
+
+    param = problem.param
+    n_wl = problem.wavelength_nm.size
+    sa, st = param.slices["logit_albedo"], param.slices["log_sigma_s"]
+    rest = np.r_[0 : min(sa.start, st.start), max(sa.stop, st.stop) : param.size].astype(int)
+
+    def jacobian(theta, y, w):
+        """The Jacobian with its structure used: the spectrum at lambda depends on the spectral values at lambda
+        only, so their block is diagonal per wavelength (one JVP each for alpha' and sigma_s'), and only the few
+        scalar parameters get a dense column (jax.jacfwd)."""
+        spec = param.spectral_values(theta)
+        wflat = jnp.reshape(w, (-1, n_wl))
+
+        def pred_spec(a_wl, t_wl):
+            return problem.predict_all(theta, (a_wl, t_wl)) * wflat
+
+        ones = jnp.ones_like(spec[0])
+        zeros = jnp.zeros_like(spec[0])
+        _, da = jax.jvp(pred_spec, spec, (ones, zeros))
+        _, dt = jax.jvp(pred_spec, spec, (zeros, ones))
+        eye = jnp.eye(n_wl, dtype=theta.dtype)
+        ja = (da[:, :, None] * eye[None]).reshape(-1, n_wl)
+        jt = (dt[:, :, None] * eye[None]).reshape(-1, n_wl)
+        if param.basis is not None:
+            ja = ja @ jnp.asarray(param.basis, theta.dtype)
+        if param.basis_s is not None:
+            jt = jt @ jnp.asarray(param.basis_s, theta.dtype)
+        blocks = [None] * 3
+        order = sorted([(sa.start, ja), (st.start, jt)], key=lambda x: x[0])
+        cols = [order[0][1], order[1][1]]
+        if rest.size:
+            def pred_rest(u):
+                th = theta.at[jnp.asarray(rest)].set(u)
+                return (problem.predict_all(th, spec) * wflat).ravel()
+
+            cols.append(jax.jacfwd(pred_rest)(theta[jnp.asarray(rest)]))
+        del blocks
+        return jnp.concatenate(cols, axis=1)
+
+    @residuals.defjvp
+    def _jvp(primals, tangents):
+        theta, y, w = primals
+        d_theta, d_y, d_w = tangents
+        jac = jacobian(theta, y, w)
+        r = plain(theta, y, w)
+        pred_minus_y = r / jnp.ravel(w)
+        return r, jac @ d_theta - jnp.ravel(d_y * w) + pred_minus_y * jnp.ravel(d_w)
+
+    return residuals, plain, jacobian
 
 
 def _make_solve(problem: FitProblem, fit: FitOptions) -> Callable:
-    """A jitted (theta0s, y, weight) -> per start: theta, result code, steps, cost; for the best start: the
-    residual vector, the Jacobian, and the Jacobian of the physical quantities."""
+    """One jitted program: (y, weight, start offsets) -> per start: theta, result code, steps, cost; for the best
+    start: the residuals, the Jacobian and the physical quantities with their Jacobian."""
     import optimistix as optx
 
     solver = _solver(fit)
+    residuals, plain, _ = _residual_function(problem)
 
     def fn(theta, args):
-        y, w = args
-        return problem.residuals(theta, y, w)
+        return residuals(theta, *args)
 
     def one(theta0, y, w):
         sol = optx.least_squares(
             fn, solver, theta0, args=(y, w), options={"jac": "fwd"}, max_steps=fit.max_steps, throw=False
         )
-        r = fn(sol.value, (y, w))
-        return sol.value, sol.result._value, sol.stats["num_steps"], 0.5 * jnp.sum(r * r)
+        info = sol.state.f_info
+        r = info.residual
+        return sol.value, sol.result._value, sol.stats["num_steps"], 0.5 * jnp.sum(r * r), r, info.jac.as_matrix()
 
     def flat_q(theta):
-        return jnp.concatenate([jnp.ravel(v) for v in problem.param.quantities(theta).values()])
+        # The pytree order (sorted keys), the same as jax.eval_shape's dict in fit_pigment.
+        return jnp.concatenate([jnp.ravel(v) for v in jax.tree_util.tree_leaves(problem.param.quantities(theta))])
 
     @jax.jit
-    def solve(theta0s, y, w):
-        thetas, codes, steps, costs = jax.vmap(one, in_axes=(0, None, None))(theta0s, y, w)
+    def solve(y, w, offsets):
+        theta0 = _start_theta_traced(problem, fit, y)
+        starts = theta0[None, :] + offsets
+        if offsets.shape[0] == 1:
+            outs = one(starts[0], y, w)
+            thetas, codes, steps, costs, rs, jacs = (o[None] for o in outs)
+        else:
+            thetas, codes, steps, costs, rs, jacs = jax.vmap(one, in_axes=(0, None, None))(starts, y, w)
         ok = codes == optx.RESULTS.successful._value
         best = jnp.argmin(jnp.where(ok, costs, jnp.inf))
         best = jnp.where(jnp.any(ok), best, jnp.argmin(costs))
         theta = thetas[best]
-        r = fn(theta, (y, w))
-        jac = jax.jacfwd(fn)(theta, (y, w))
-        jq = jax.jacfwd(flat_q)(theta)
-        return thetas, codes, steps, costs, best, r, jac, flat_q(theta), jq
+        r = rs[best]
+        pred = y + jnp.reshape(r, y.shape) / w
+        return dict(
+            theta0=theta0, thetas=thetas, codes=codes, steps=steps, costs=costs, best=best, r=r, jac=jacs[best],
+            q=flat_q(theta), jq=jax.jacfwd(flat_q)(theta), pred=pred,
+        )
 
     return solve
 
@@ -597,7 +737,7 @@ def _status_message(code: int) -> str:
         msg = optx.RESULTS._index_to_message[int(code)]
     except Exception:  # pragma: no cover - depends on optimistix internals
         msg = f"result code {int(code)}"
-    return msg or "successful"
+    return (msg.split("\n")[0] if msg else "successful")
 
 
 # --- the result ---------------------------------------------------------------------------------------------
@@ -667,6 +807,7 @@ class FitResult:
     solver: dict[str, Any]
     timings: dict[str, float]
 
+    theta_start: np.ndarray | None = None
     converged: bool = True
 
     @property
@@ -797,20 +938,22 @@ def fit_pigment(
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     problem = prepare(measurements, model, fit)
-    theta0 = _start_theta(problem, fit)
-    starts = _extra_starts(problem, theta0, fit.multistart, fit.seed)
+    offsets = _start_offsets(problem, fit.multistart, fit.seed)
+    dtype = jnp.result_type(float)
     timings["prepare_s"] = time.perf_counter() - t0
+    n_starts = offsets.shape[0]
     say(f"solving {problem.param.size} parameters on {problem.n_data} data points ({fit.solver}, "
-        f"{starts.shape[0]} start{'s' if starts.shape[0] > 1 else ''})")
+        f"{n_starts} start{'s' if n_starts > 1 else ''})")
     t1 = time.perf_counter()
     solve = _make_solve(problem, fit)
-    out = solve(jnp.asarray(starts), jnp.asarray(problem.y), jnp.asarray(problem.weight))
-    thetas, codes, steps, costs, best, r, jac, qflat, jq = (np.asarray(o) for o in jax.block_until_ready(out))
+    out = solve(jnp.asarray(problem.y, dtype), jnp.asarray(problem.weight, dtype), jnp.asarray(offsets, dtype))
+    out = {k: np.asarray(v) for k, v in jax.block_until_ready(out).items()}
     timings["solve_s"] = time.perf_counter() - t1
-    best = int(best)
+    best = int(out["best"])
     import optimistix as optx
 
     ok_code = int(optx.RESULTS.successful._value)
+    codes, steps, costs, thetas = out["codes"], out["steps"], out["costs"], out["thetas"]
     code = int(codes[best])
     solver_stats = {
         "solver": "LevenbergMarquardt" if fit.solver == "lm" else "Dogleg",
@@ -818,7 +961,7 @@ def fit_pigment(
         "rtol": fit.rtol,
         "atol": fit.atol,
         "max_steps": fit.max_steps,
-        "starts": int(starts.shape[0]),
+        "starts": n_starts,
         "best_start": best,
         "steps": int(steps[best]),
         "status": _status_message(code),
@@ -829,26 +972,30 @@ def fit_pigment(
     }
     if code != ok_code or not np.all(np.isfinite(thetas[best])) or not math.isfinite(float(costs[best])):
         raise FitFailed(
-            f"the {solver_stats['solver']} solver did not converge from any of {starts.shape[0]} start(s): "
+            f"the {solver_stats['solver']} solver did not converge from any of {n_starts} start(s): "
             f"{solver_stats['status']} after {int(steps[best])} steps (max_steps={fit.max_steps})",
             status=solver_stats["status"],
             steps=int(steps[best]),
         )
     t2 = time.perf_counter()
     theta = thetas[best]
-    cov, sv, vnull, rank, s2, sigma_q, determined = _summarise(problem, theta, r, jac, qflat, jq, fit)
+    cov, sv, vnull, rank, s2, sigma_q, determined = _summarise(
+        problem, theta, out["r"], out["jac"], out["q"], out["jq"], fit
+    )
     param = problem.param
-    qnames = list(param.quantities(jnp.asarray(theta)).items())
+    shapes = jax.eval_shape(param.quantities, jax.ShapeDtypeStruct(theta.shape, theta.dtype))
     quantities: dict[str, Quantity] = {}
     pos = 0
-    for name, val in qnames:
-        val = np.asarray(val)
-        size = val.size
+    for name, sds in shapes.items():
+        size = int(np.prod(sds.shape))
         sl = slice(pos, pos + size)
         pos += size
-        shape = val.shape
         quantities[name] = Quantity(
-            name, val, sigma_q[sl].reshape(shape), determined[sl].reshape(shape), UNITS.get(name, "1")
+            name,
+            out["q"][sl].reshape(sds.shape),
+            sigma_q[sl].reshape(sds.shape),
+            determined[sl].reshape(sds.shape),
+            UNITS.get(name, "1"),
         )
     for name, value in param.fixed_quantities().items():
         if name not in quantities:
@@ -858,8 +1005,18 @@ def fit_pigment(
         else:
             q = quantities[name]
             quantities[name] = dataclasses.replace(q, sigma=np.zeros_like(q.sigma), fixed=True)
-    params, scales = param.to_physical(jnp.asarray(theta))
-    spectra = np.asarray(problem.predict_all(jnp.asarray(theta)))
+    gamma = quantities["gamma"].value if "gamma" in quantities else np.asarray(0.0)
+    params = PigmentParameters(
+        sigma_a=quantities["sigma_a"].value,
+        sigma_s_prime=quantities["sigma_s_prime"].value,
+        eta=quantities["eta"].value,
+        m_ref=quantities["m_ref"].value,
+        beta=quantities["beta"].value,
+        k=quantities["k"].value if "k" in quantities else np.asarray(1.0),
+        gamma=gamma,
+        d_ref_um=param.d_ref_um,
+    )
+    scales = quantities["scale"].value if "scale" in quantities else np.ones(0)
     cost = float(costs[best])
     n = problem.n_data
     if problem.weighted:
@@ -868,16 +1025,17 @@ def fit_pigment(
         bic = n * math.log(max(2.0 * cost, 1e-300) / n) + param.size * math.log(n)
     timings["covariance_s"] = time.perf_counter() - t2
     solver_stats["rank"] = rank
+    solver_stats["rcond"] = fit.rcond
     solver_stats["n_parameters"] = param.size
     solver_stats["n_data"] = n
     return FitResult(
         problem=problem,
         params=params,
-        scales=np.asarray(scales),
+        scales=np.atleast_1d(scales),
         theta=theta,
         cov_theta=cov,
         quantities=quantities,
-        model_spectra=spectra,
+        model_spectra=out["pred"],
         cost=cost,
         bic=float(bic),
         residual_scale=math.sqrt(s2),
@@ -885,6 +1043,7 @@ def fit_pigment(
         null_directions=vnull,
         solver=solver_stats,
         timings=timings,
+        theta_start=out["theta0"],
     )
 
 

@@ -60,5 +60,6 @@ def roughness_from_grain(d_um: ArrayLike, m_ref: ArrayLike, d_ref_um: ArrayLike,
     this power law is the project's parametrisation). Sizes in µm, m_ref > 0."""
     check_range("d_um", d_um, 0.0, float("inf"), lo_open=True, unit="um")
     check_range("m_ref", m_ref, 0.0, float("inf"), lo_open=True)
+    check_range("d_ref_um", d_ref_um, 0.0, float("inf"), lo_open=True, unit="um")
     d_um = jnp.asarray(d_um)
     return m_ref * jnp.exp(beta * (jnp.log(d_um) - jnp.log(d_ref_um)))

@@ -36,11 +36,16 @@ class ModelOptions(_Strict):
         grain_law: ``paper`` (R_d (d_ref/d)^1), ``power`` (R_d (d_ref/d)^k, k fitted) or ``scattering``
             (sigma_s'(d) = sigma_s'_ref (d_ref/d)^gamma, gamma fitted, no darkening factor).
         beckmann_normalization: ``unit`` (default, normalised Eq. 8) or ``paper`` (Eq. 8 as printed).
-        spectral_basis: ``grid`` (one coefficient per fit wavelength) or ``bspline`` (a clamped cubic B-spline
-            with ``n_basis`` coefficients over the fit range) for logit alpha'(lambda) and log sigma_t'(lambda).
-        n_basis: number of B-spline coefficients (``bspline`` only; >= 4).
+        spectral_basis: of logit alpha'(lambda): ``grid`` (one coefficient per fit wavelength, default) or
+            ``bspline`` (a clamped cubic B-spline in log(lambda) with ``n_basis`` coefficients).
+        n_basis: number of alpha' B-spline coefficients (``bspline`` only; >= 4).
+        scattering_basis: of log sigma_s'(lambda): ``bspline`` (default, ``n_scattering_basis`` coefficients; a
+            power law in lambda is exactly representable) or ``grid`` (per wavelength: then sigma_a and sigma_s'
+            are both free per wavelength, and the common length scale is undetermined wherever only alpha'
+            reaches the data).
+        n_scattering_basis: number of sigma_s' B-spline coefficients (>= 4).
         eta_model: ``scalar`` (one eta) or ``cauchy`` (eta(lambda) = A + B / lambda^2, lambda in µm).
-        d_ref_um: reference grain size of the grain laws, µm; default the geometric mean of the series' sizes.
+        d_ref_um: reference grain size of the grain laws, µm; default the finest grain of the series.
             Under ``paper``/``power`` it is part of the model (MODEL.md note 4), so give it when comparing fits.
         fixed: parameters held fixed at the given physical value (any of eta, m_ref, beta, k, gamma,
             eta_A, eta_B).
@@ -48,13 +53,15 @@ class ModelOptions(_Strict):
             (one for the series) or ``per_measurement``.
         eta_bounds, m_ref_bounds, beta_bounds, k_bounds, gamma_bounds, scale_bounds: open intervals of the
             sigmoid reparametrisations (physical units).
-        sigma_t_bounds_per_mm: open interval of sigma_t' = sigma_a + sigma_s' (mm^-1), a sigmoid in log sigma_t'.
+        sigma_s_bounds_per_mm: open interval of sigma_s' (mm^-1), a sigmoid in log sigma_s'.
     """
 
     grain_law: Literal["paper", "power", "scattering"] = "paper"
     beckmann_normalization: Literal["unit", "paper"] = "unit"
     spectral_basis: Literal["grid", "bspline"] = "grid"
     n_basis: int = Field(default=8, ge=4)
+    scattering_basis: Literal["grid", "bspline"] = "bspline"
+    n_scattering_basis: int = Field(default=4, ge=4)
     eta_model: Literal["scalar", "cauchy"] = "scalar"
     d_ref_um: float | None = Field(default=None, gt=0)
     fixed: dict[Literal["eta", "m_ref", "beta", "k", "gamma", "eta_A", "eta_B"], float] = Field(default_factory=dict)
@@ -65,7 +72,7 @@ class ModelOptions(_Strict):
     k_bounds: Bounds = Bounds(lo=-1.0, hi=4.0)
     gamma_bounds: Bounds = Bounds(lo=-3.0, hi=3.0)
     scale_bounds: Bounds = Bounds(lo=0.2, hi=5.0)
-    sigma_t_bounds_per_mm: Bounds = Bounds(lo=1e-2, hi=1e5)
+    sigma_s_bounds_per_mm: Bounds = Bounds(lo=1e-2, hi=1e5)
 
     @model_validator(mode="after")
     def _consistent(self):
@@ -75,8 +82,8 @@ class ModelOptions(_Strict):
             b = getattr(self, f"{name}_bounds")
             if b.lo <= 0:
                 raise ValueError(f"{name}_bounds.lo={b.lo} must be > 0")
-        if self.sigma_t_bounds_per_mm.lo <= 0:
-            raise ValueError(f"sigma_t_bounds_per_mm.lo={self.sigma_t_bounds_per_mm.lo} must be > 0")
+        if self.sigma_s_bounds_per_mm.lo <= 0:
+            raise ValueError(f"sigma_s_bounds_per_mm.lo={self.sigma_s_bounds_per_mm.lo} must be > 0")
         bounds = {"eta": self.eta_bounds, "m_ref": self.m_ref_bounds, "beta": self.beta_bounds,
                   "k": self.k_bounds, "gamma": self.gamma_bounds}
         for name, value in self.fixed.items():
@@ -114,20 +121,20 @@ class FitOptions(_Strict):
             scalar parameters deterministically from ``seed``).
         seed: seed of the extra starts.
         weighting: ``std`` (residuals divided by the measurement std where given) or ``none``.
-        start_sigma_t_per_mm: the start's sigma_t' (mm^-1); default 1 / d_ref (the grain size as mean free path).
+        start_sigma_s_per_mm: the start's sigma_s' (mm^-1); default 1 / d_ref (the grain size as mean free path).
         start_eta, start_m_ref: the start's eta and m_ref.
         rcond: relative singular-value cut-off of the Jacobian: directions below it are flagged singular.
     """
 
     wavelength_nm: WavelengthGrid = WavelengthGrid(start=400.0, stop=700.0, step=10.0)
     solver: Literal["lm", "dogleg"] = "lm"
-    rtol: float = Field(default=1e-10, gt=0)
-    atol: float = Field(default=1e-12, gt=0)
-    max_steps: int = Field(default=400, ge=1)
+    rtol: float = Field(default=1e-8, gt=0)
+    atol: float = Field(default=1e-10, gt=0)
+    max_steps: int = Field(default=1000, ge=1)
     multistart: int = Field(default=1, ge=1)
     seed: int = 0
     weighting: Literal["std", "none"] = "std"
-    start_sigma_t_per_mm: float | None = Field(default=None, gt=0)
+    start_sigma_s_per_mm: float | None = Field(default=None, gt=0)
     start_eta: float = Field(default=1.6, gt=1)
     start_m_ref: float = Field(default=0.3, gt=0)
     rcond: float = Field(default=1e-8, gt=0, lt=1)

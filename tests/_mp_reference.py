@@ -18,7 +18,8 @@ ETA_FDR_SWITCH = mp.mpf("1.986050961701865672")
 
 
 def mpf(x):
-    return mp.mpf(float(x))
+    """An mpf of a float input (exactly its binary value), or the mpf itself."""
+    return x if isinstance(x, mp.mpf) else mp.mpf(float(x))
 
 
 def fresnel(c, eta):
@@ -26,6 +27,8 @@ def fresnel(c, eta):
     c, eta = mpf(c), mpf(eta)
     if c < 0:
         c, eta = -c, 1 / eta
+    if eta == 1 and c > 0:
+        return mp.mpf(0)  # no interface (at 50 digits g - c would leave a 1e-100 residue)
     g2 = eta**2 + c**2 - 1
     if g2 <= 0:
         return mp.mpf(1)

@@ -19,3 +19,21 @@ def test_published_total_diffuse_reflectance(name, sigma_s, sigma_a, eta, expect
     total = np.asarray(optics.dipole_total(np.array(sigma_a), np.array(sigma_s), eta))
     # Published values are given to three decimals.
     np.testing.assert_allclose(total, expected, atol=6e-4)
+
+
+@pytest.mark.parametrize("name,sigma_s,sigma_a,eta,expected", CASES, ids=[c[0] for c in CASES])
+def test_anchor_inputs_reproduce_the_published_values_independently(name, sigma_s, sigma_a, eta, expected):
+    """The table's coefficients and indices themselves give the published totals in an mpmath evaluation that
+    shares no code with the library (so a wrong parameter row cannot pass by matching a wrong model)."""
+    import _mp_reference as ref
+
+    want = [float(ref.dipole_total(a, s, eta)) for a, s in zip(sigma_a, sigma_s)]
+    np.testing.assert_allclose(want, expected, atol=6e-4)
+    np.testing.assert_allclose(optics.dipole_total(np.array(sigma_a), np.array(sigma_s), eta), want, rtol=1e-12)
+
+
+def test_appleseed_skin2_eight_bit_values():
+    """appleseed stores the skin2 (eta = 1) totals as 8-bit 185, 138, 112 (truncated, not rounded)."""
+    _, sigma_s, sigma_a, eta, _ = CASES[2]
+    total = np.asarray(optics.dipole_total(np.array(sigma_a), np.array(sigma_s), eta))
+    assert tuple(np.floor(255 * total).astype(int)) == (185, 138, 112)

@@ -245,7 +245,11 @@ def _total_from_albedo_unchecked(alpha, eta):
 
 def dipole_total(sigma_a: ArrayLike, sigma_s_prime: ArrayLike, eta: ArrayLike) -> Float[Array, "..."]:
     r"""Total diffuse reflectance :math:`\int_0^\infty R_d(r)\,2\pi r\,dr = \frac{\alpha'}{2}(e^{-\sigma_{tr}z_r}
-    + e^{-\sigma_{tr}z_v})` (dimensionless). Depends on sigma_a and sigma_s' only through alpha'."""
+    + e^{-\sigma_{tr}z_v})` (dimensionless). Depends on sigma_a and sigma_s' only through alpha'.
+
+    Near sigma_a = 0 the total falls as -sqrt(sigma_a): its true derivative in sigma_a is -inf at exactly 0. There
+    the gradient follows the convention of :func:`_safe_sqrt` (d sqrt/dx = 0 at x = 0), leaving only the
+    alpha' term, -R/sigma_s'; it is exact for every sigma_a > 0. Fitters keep sigma_a > 0 by reparametrisation."""
     _check_coefficients(sigma_a, sigma_s_prime, eta)
     alpha, sigma_tr2, z_r, z_v = _dipole_geometry(sigma_a, sigma_s_prime, eta)
     sigma_tr = _safe_sqrt(sigma_tr2)
@@ -296,10 +300,24 @@ def _kappa(eta):
     return 1.0 + (4.0 / 3.0) * _boundary_a(eta)
 
 
+def _polish_small_albedo(alpha, total, kappa):
+    """One Newton step in alpha' itself where alpha' < 1/2: 1 - u^2/3 cancels as u -> sqrt 3 (alpha' -> 0),
+    whereas R ~ alpha' there, so a step on R(alpha') restores the relative precision of a small alpha'."""
+    small = alpha < 0.5
+    a = jnp.where(small, alpha, 0.25)
+    u = jnp.sqrt(3.0 * (1.0 - a))
+    e1 = jnp.exp(-u)
+    e2 = jnp.exp(-kappa * u)
+    r = 0.5 * a * (e1 + e2)
+    dr = 0.5 * (e1 + e2) + 0.5 * a * (e1 + kappa * e2) * 1.5 / u  # du/dalpha' = -3/(2u)
+    return jnp.where(small, a - (r - total) / dr, alpha)
+
+
 @jax.custom_jvp
 def _albedo_from_total(total, eta):
-    u = _solve_u(total, _kappa(eta))
-    return 1.0 - u * u / 3.0
+    kappa = _kappa(eta)
+    u = _solve_u(total, kappa)
+    return _polish_small_albedo(1.0 - u * u / 3.0, total, kappa)
 
 
 @_albedo_from_total.defjvp
@@ -308,7 +326,7 @@ def _albedo_from_total_jvp(primals, tangents):
     t_total, t_eta = tangents
     kappa, t_kappa = jax.jvp(_kappa, (eta,), (t_eta,))
     u = _solve_u(total, kappa)
-    alpha = 1.0 - u * u / 3.0
+    alpha = _polish_small_albedo(1.0 - u * u / 3.0, total, kappa)
     # Implicit function theorem on R(u, kappa) = total, in u where R is analytic (dR/du < 0 on [0, sqrt 3]).
     _, dr_du = _total_of_u(u, kappa)
     dr_dkappa_t = 0.5 * alpha * (-u * jnp.exp(-kappa * u)) * t_kappa

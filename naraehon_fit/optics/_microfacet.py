@@ -33,26 +33,30 @@ def check_normalization(normalization: str) -> float:
     raise ValueError(f"normalization={normalization!r}: valid values are 'unit' and 'paper'")
 
 
-def _beckmann_tan2(tan2, m, factor):
-    """Beckmann D from t = tan^2(delta) >= 0: D = k (1 + t)^2 exp(-t/m^2) / m^2, since 1/cos^4 = (1 + t)^2.
+# Beyond tan^2(delta)/m^2 = _D_ZERO the Beckmann density is exactly 0 in float64 and float32 for every m in
+# [1e-100, 1e100] (exp(-2000) underflows, and the prefactor (1 + tan^2)^2/m^2 < e^480 cannot make up for it); there
+# D is set to 0 before
+# the exponent is formed, so that neither its value nor its gradient sees an overflowing tan^2 (double where).
+_D_ZERO = 2000.0
 
-    Evaluated in log space (no overflow of (1 + t)^2 or 1/m^2 before the exponential decays); t is capped at
-    1e30 inside the logarithm only, where exp(-t/m^2) is already 0 for any m <= 1e13, so that t = inf gives 0."""
-    log_d = -tan2 / (m * m) - 2.0 * jnp.log(m) + 2.0 * jnp.log1p(jnp.minimum(tan2, 1e30))
+
+def _beckmann_tan2(tan2, m, factor):
+    """Beckmann D from t = tan^2(delta) >= 0 (finite): D = k (1 + t)^2 exp(-t/m^2) / m^2, since
+    1/cos^4 = (1 + t)^2, evaluated in log space (no overflow of (1 + t)^2 or 1/m^2)."""
+    log_d = -tan2 / (m * m) - 2.0 * jnp.log(m) + 2.0 * jnp.log1p(tan2)
     return factor * jnp.exp(log_d)
 
 
 def _beckmann_unchecked(c, m, factor):
-    """Beckmann D for c = cos(delta) = n.h and roughness m, evaluated in log space (no overflow of 1/c^4);
-    0 for c <= 0."""
+    """Beckmann D for c = cos(delta) = n.h and roughness m; 0 for c <= 0 and where it underflows.
+
+    tan^2(delta)/m^2 > _D_ZERO  <=>  c^2 (1 + _D_ZERO m^2) < 1, tested on c so that tan^2 is never formed there."""
     c = jnp.asarray(c)
     m = jnp.asarray(m)
-    pos = c > 0
-    cs = jnp.where(pos, c, 1.0)
-    one_minus_c2 = jnp.maximum((1.0 - cs) * (1.0 + cs), 0.0)
-    tan2 = one_minus_c2 / (cs * cs)
-    log_d = -tan2 / (m * m) - 2.0 * jnp.log(m) - 4.0 * jnp.log(cs)
-    return jnp.where(pos, factor * jnp.exp(log_d), 0.0)
+    live = (c > 0) & (c * c * (1.0 + _D_ZERO * m * m) >= 1.0)
+    cs = jnp.where(live, c, 1.0)
+    tan2 = jnp.maximum((1.0 - cs) * (1.0 + cs), 0.0) / (cs * cs)
+    return jnp.where(live, _beckmann_tan2(tan2, m, factor), 0.0)
 
 
 def beckmann(
@@ -96,13 +100,17 @@ def vcavity_shadowing(
 
 
 def _vcavity_unchecked(n_dot_h, n_dot_o, n_dot_i, o_dot_h):
+    """Eq. (6) as min(1, q/(o.h)), clamped at 0, with q = min(2 (n.h)(n.o), 2 (n.h)(n.i)): the ratio is formed
+    only where it is selected (0 < q < o.h), so neither the value nor the gradient divides by a tiny o.h that
+    min() discards."""
     n_dot_h, n_dot_o, n_dot_i, o_dot_h = jnp.broadcast_arrays(
         jnp.asarray(n_dot_h), jnp.asarray(n_dot_o), jnp.asarray(n_dot_i), jnp.asarray(o_dot_h)
     )
+    q = 2.0 * jnp.minimum(n_dot_h * n_dot_o, n_dot_h * n_dot_i)
     ok = o_dot_h > 0
-    inv = 1.0 / jnp.where(ok, o_dot_h, 1.0)
-    g = jnp.minimum(1.0, jnp.minimum(2.0 * n_dot_h * n_dot_o * inv, 2.0 * n_dot_h * n_dot_i * inv))
-    return jnp.where(ok, jnp.maximum(g, 0.0), 0.0)
+    ratio = ok & (q > 0) & (q < o_dot_h)
+    g_ratio = jnp.where(ratio, q, 0.0) / jnp.where(ratio, o_dot_h, 1.0)
+    return jnp.where(ratio, g_ratio, jnp.where(ok & (q >= o_dot_h), 1.0, 0.0))
 
 
 def _half_vector(wi, wo):
@@ -117,20 +125,28 @@ def _half_vector(wi, wo):
 def _torrance_sparrow_unchecked(wi, wo, m, eta, factor):
     wi = jnp.asarray(wi)
     wo = jnp.asarray(wo)
+    wi, wo = jnp.broadcast_arrays(wi, wo)
+    above = (wi[..., 2] > 0) & (wo[..., 2] > 0)
+    # Below the horizon f_r = 0: compute on the normal instead (double where), so that no gradient of the
+    # discarded branch (e.g. normalising wi + wo ~ 0 for opposite grazing directions) can be inf or NaN.
+    normal = jnp.zeros_like(wi).at[..., 2].set(1.0)
+    wi = jnp.where(above[..., None], wi, normal)
+    wo = jnp.where(above[..., None], wo, normal)
     cos_i = wi[..., 2]
     cos_o = wo[..., 2]
     h = _half_vector(wi, wo)
     n_dot_h = h[..., 2]
     o_dot_h = jnp.sum(wo * h, axis=-1)
-    above = (cos_i > 0) & (cos_o > 0)
     ci = jnp.where(above, cos_i, 1.0)
     co = jnp.where(above, cos_o, 1.0)
     # tan^2(delta) from the unnormalised half vector s = wi + wo, (s_x^2 + s_y^2)/s_z^2: unlike 1/c^2 - 1 it does
     # not cancel near the mirror direction, where D is steepest for small m.
     s = wi + wo
-    sz = jnp.where(above, s[..., 2], 1.0)
-    tan2 = (s[..., 0] ** 2 + s[..., 1] ** 2) / (sz * sz)
-    d = _beckmann_tan2(tan2, m, factor)
+    sxy2 = s[..., 0] ** 2 + s[..., 1] ** 2
+    live = above & (sxy2 <= _D_ZERO * m * m * s[..., 2] ** 2)
+    sz = jnp.where(live, s[..., 2], 1.0)
+    sxy2 = jnp.where(live, sxy2, 0.0)
+    d = jnp.where(live, _beckmann_tan2(sxy2 / (sz * sz), m, factor), 0.0)
     g = _vcavity_unchecked(n_dot_h, co, ci, o_dot_h)
     f = _fresnel_unchecked(jnp.clip(o_dot_h, 0.0, 1.0), eta)
     fr = d * g * f / (4.0 * ci * co)

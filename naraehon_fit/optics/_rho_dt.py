@@ -1,4 +1,32 @@
-"""Directional transmittance of the rough dielectric boundary, Eq. (3), by quadrature in Beckmann slope space."""
+r"""Directional transmittance of the rough dielectric boundary, Eq. (3), by kink-split quadrature in slope space.
+
+Eq. (3) is :math:`\rho_{dt}(\omega_o) = 1 - \int f_r(\omega_o, \omega_i)\cos\theta_i\,d\omega_i` with the
+Torrance--Sparrow f_r of Eq. (5): Beckmann D (Eq. 8), V-cavity G (Eq. 6) and Fresnel F (Eq. 7).
+
+Change of variables (half vector h at polar angle alpha, azimuth phi from the plane of omega_o): with the unit
+Beckmann distribution and tau = (tan(alpha)/m)^2, :math:`D\cos\alpha\,d\omega_h = e^{-\tau}d\tau\,d\phi/(2\pi)`,
+and :math:`d\omega_i = 4(o\cdot h)\,d\omega_h`, so that
+
+.. math:: \int f_r\cos\theta_i\,d\omega_i = \frac{1}{\pi}\int_0^\infty e^{-\tau}\int_0^\pi F(o\cdot h)\,
+          \max\!\Big(0, \min\Big(\frac{o\cdot h}{c\cos\alpha}, 2, \frac{2\cos\theta_i}{c}\Big)\Big)\,d\phi\,d\tau,
+
+c = cos(theta_o), :math:`o\cdot h = \sin\theta_o\sin\alpha\cos\phi + c\cos\alpha` and
+:math:`\cos\theta_i = 2(o\cdot h)\cos\alpha - c`. The three terms of the min are G (o.h)/(c cos alpha) for the
+three branches of Eq. (6); max(0, .) is the visibility cut-off cos(theta_i) > 0.
+
+For fixed alpha the integrand is a function of x = o.h alone, which is linear in cos(phi), and it has kinks at
+closed-form x: the cut-off x_0 = c/(2 cos alpha), and the corners of the min,
+x = 2c cos(alpha)/(4cos^2 alpha - 1) and x = 2c cos(alpha) when cos^2 alpha > 1/2, else x = c/cos(alpha).
+Gauss--Legendre on the (at most three) phi pieces between them converges exponentially.
+
+The remaining integral over tau has (tau - tau*)^{3/2} singularities where a kink enters [0, pi] at phi = 0 or
+pi. Those alpha are also closed form: (90 deg -+ theta_o)/3, (90 deg - theta_o)/2, 90 deg - theta_o,
+45 deg, theta_o, and the upper end (90 deg + theta_o)/2, beyond which every reflected direction is below the
+horizon (the last three kinks only exist for theta_o > 45 deg). The tau axis is split there (slots that a
+geometry does not use split the Beckmann tail instead), truncated where e^{-tau} is negligible, and each piece
+is integrated with Gauss--Legendre after tau = a + (b - a)(1 - cos(pi t))/2, which makes the 3/2-power end
+singularities smooth.
+"""
 
 from __future__ import annotations
 
@@ -15,50 +43,152 @@ from ._microfacet import Normalization, check_normalization
 
 __all__ = ["rho_dt", "rho_dt_hemispherical_average"]
 
+# Default quadrature orders: Gauss--Legendre nodes per tau piece and per phi piece. The fastest setting that meets
+# |error| <= 1e-8 over theta in [0, 89.5] deg, m in [0.01, 1], eta in [1.05, 3] (BENCHMARKS.md, "rho_dt").
+N_TAU = 16
+N_PHI = 10
+# e^{-tau} is dropped beyond tau = TAU_CUT: the neglected part of the reflected fraction is below 2 e^{-TAU_CUT}.
+TAU_CUT = 24.0
+# Extra split points above the critical ones (see _tau_breakpoints).
+N_FILL = 3
+
 
 @functools.lru_cache(maxsize=None)
-def _nodes(n_tau: int, n_phi: int):
-    """Gauss--Laguerre nodes in tau = (tan(theta_h)/m)^2 and Gauss--Legendre nodes in phi on [0, pi]."""
-    t, wt = np.polynomial.laguerre.laggauss(n_tau)
-    x, wx = np.polynomial.legendre.leggauss(n_phi)
-    phi = 0.5 * math.pi * (x + 1.0)
-    wphi = 0.5 * math.pi * wx
-    return t, wt, phi, wphi
+def _gauss_legendre01(n: int):
+    """Gauss--Legendre nodes and weights on [0, 1]."""
+    x, w = np.polynomial.legendre.leggauss(n)
+    return 0.5 * (x + 1.0), 0.5 * w
 
 
-def _reflected_fraction(cos_o, m, eta, n_tau: int, n_phi: int):
-    r"""\int f_r(\omega_o, \omega_i) cos(theta_i) d\omega_i for the unit-normalised Beckmann distribution.
+@functools.lru_cache(maxsize=None)
+def _tau_rule(n: int):
+    """Nodes s(t) = (1 - cos(pi t))/2 and weights w ds/dt of the end-smoothing map on [0, 1]."""
+    t, w = _gauss_legendre01(n)
+    return 0.5 * (1.0 - np.cos(np.pi * t)), w * 0.5 * np.pi * np.sin(np.pi * t)
 
-    With s = tan(theta_h)/m (cos phi, sin phi) and tau = |s|^2 the Beckmann measure is
-    D cos(theta_h) d\omega_h = e^{-tau} d tau d phi / (2 pi), and d\omega_i = 4 (o.h) d\omega_h, so the integral is
-    (1/2pi) \int e^{-tau} \int F(o.h) G (o.h) / (cos_o cos(theta_h)) d phi d tau.
-    """
-    t, wt, phi, wphi = _nodes(n_tau, n_phi)
+
+def _safe_sqrt(x):
+    """sqrt(max(x, 0)) with a finite gradient at 0 (double where)."""
+    pos = x > 0
+    return jnp.where(pos, jnp.sqrt(jnp.where(pos, x, 1.0)), 0.0)
+
+
+def _phi_of(x, a, b):
+    """Azimuth phi in [0, pi] at which o.h = a cos(phi) + b equals x (0 above the range, pi below it)."""
+    live = a > 0
+    u = jnp.where(live, (x - b) / jnp.where(live, a, 1.0), jnp.sign(x - b) * 2.0)
+    inside = jnp.abs(u) < 1
+    acos = jnp.arccos(jnp.where(inside, u, 0.0))
+    return jnp.where(inside, acos, jnp.where(u >= 1, 0.0, math.pi))
+
+
+def _tau_breakpoints(c, s, m, dtype, n_fill: int):
+    """Sorted split points of [0, T] in tau, shape (..., 8 + n_fill): 0, six critical, n_fill fill points, T."""
+    beta = jnp.arctan2(s, c)
+    q = 0.5 * math.pi
+    deep = beta > 0.25 * math.pi  # the kinks at 90 deg - theta_o, 45 deg and theta_o exist only beyond 45 deg
+    cpos = c > 0
+    cs = jnp.where(cpos, c, 1.0)
+    ss = jnp.where(s > 0, s, 1.0)
+    # tan of each critical alpha, written without tan() of angles near 90 deg.
+    tans = [
+        (jnp.tan((q - beta) / 3.0), True),
+        (c / (1.0 + s), True),  # tan((90 - theta_o)/2)
+        (jnp.where(s > 0, c / ss, 0.0), deep),  # tan(90 - theta_o)
+        (jnp.tan((q + beta) / 3.0), True),
+        (jnp.ones_like(c), deep),  # tan(45 deg)
+        (s / cs, deep & cpos),  # tan(theta_o)
+    ]
+    m2 = m * m
+    # Upper end: tan((90 + theta_o)/2) = (1 + s)/c, infinite at grazing.
+    t_end = jnp.where(cpos, (1.0 + s) / cs, jnp.inf)
+    tau_end = jnp.where(cpos, t_end * t_end / m2, jnp.inf)
+    top = jnp.minimum(tau_end, jnp.asarray(TAU_CUT, dtype))
+    pts = []
+    for t, active in tans:
+        tau = t * t / m2
+        pts.append(jnp.where(active & (tau < top), tau, top))
+    zero = jnp.zeros_like(top)[..., None]
+    pts = jnp.sort(jnp.concatenate([zero, jnp.stack(pts, axis=-1), top[..., None]], axis=-1), axis=-1)
+    # n_fill more points split the widest gaps, measured in w = log(tau) + tau: geometric where the integrand
+    # varies on the scale of the (small) critical tau themselves, linear where e^{-tau} varies. The first piece
+    # [0, tau_1] counts as a gap of max(1, tau_1) in w.
+    for _ in range(n_fill):
+        pos = jnp.maximum(pts, jnp.finfo(dtype).tiny)
+        w = jnp.log(pos) + pos
+        w = w.at[..., 0].set(w[..., 1] - jnp.maximum(1.0, pts[..., 1]))
+        gaps = w[..., 1:] - w[..., :-1]
+        j = jnp.argmax(gaps, axis=-1)[..., None]
+        w_mid = 0.5 * (jnp.take_along_axis(w, j, -1) + jnp.take_along_axis(w, j + 1, -1))[..., 0]
+        y = jnp.where(w_mid < 1.0, w_mid - 0.5, jnp.log(jnp.maximum(w_mid, 1.0)))
+        for _ in range(8):  # Newton on y + e^y = w (y = log tau): convex, converges monotonically
+            ey = jnp.exp(y)
+            y = y - (y + ey - w_mid) / (1.0 + ey)
+        new = jnp.clip(jnp.exp(y), 0.0, top)
+        pts = jnp.sort(jnp.concatenate([pts, new[..., None]], axis=-1), axis=-1)
+    return pts
+
+
+def _reflected_fraction(cos_o, m, eta, n_tau: int, n_phi: int, n_fill: int):
+    r"""\int f_r(\omega_o, \omega_i) cos(theta_i) d\omega_i for the unit Beckmann distribution (module docstring)."""
     dtype = jnp.result_type(cos_o, m, eta, float)
-    t = jnp.asarray(t, dtype)
+    c = jnp.asarray(cos_o, dtype)
+    m = jnp.asarray(m, dtype)
+    eta = jnp.asarray(eta, dtype)
+    s = _safe_sqrt((1.0 - c) * (1.0 + c))
+
+    # tau nodes: (..., P * n_tau)
+    bp = _tau_breakpoints(c, s, m, dtype, n_fill)
+    lo, hi = bp[..., :-1, None], bp[..., 1:, None]
+    st, wt = _tau_rule(n_tau)
+    st = jnp.asarray(st, dtype)
     wt = jnp.asarray(wt, dtype)
-    phi = jnp.asarray(phi, dtype)
-    wphi = jnp.asarray(wphi, dtype)
-    c = jnp.asarray(cos_o, dtype)[..., None, None]
-    m = jnp.asarray(m, dtype)[..., None, None]
-    eta = jnp.asarray(eta, dtype)[..., None, None]
-    s = jnp.sqrt(jnp.maximum((1.0 - c) * (1.0 + c), 0.0))
-    tau = t[:, None]
-    cos_h = 1.0 / jnp.sqrt(1.0 + m * m * tau)
-    sin_h = m * jnp.sqrt(tau) * cos_h
-    o_dot_h = s * sin_h * jnp.cos(phi)[None, :] + c * cos_h
-    cos_i = 2.0 * o_dot_h * cos_h - c
-    pos = c > 0
-    cs = jnp.where(pos, c, 1.0)
-    # G (o.h) / (cos_o cos_h) = min(o.h / (cos_o cos_h), 2, 2 cos_i / cos_o), clamped at 0 (Eq. 6).
-    t1 = jnp.where(pos, o_dot_h / (cs * cos_h), 2.0)
-    t3 = jnp.where(pos, 2.0 * cos_i / cs, 2.0)
-    g_term = jnp.maximum(jnp.minimum(jnp.minimum(t1, 2.0), t3), 0.0)
-    g_term = jnp.where(o_dot_h > 0, g_term, 0.0)
-    f = _fresnel_unchecked(jnp.clip(o_dot_h, 0.0, 1.0), eta)
-    integrand = f * g_term
-    inner = jnp.sum(integrand * wphi[None, :], axis=-1)
-    return jnp.sum(inner * wt, axis=-1) / math.pi
+    # Pieces away from 0 are mapped geometrically, tau = lo (hi/lo)^s: the integrand varies on the scale of
+    # the critical tau themselves (terms in cos(theta_o)/(m sqrt(tau)) near grazing angles).
+    geo = lo > 0
+    lo_s = jnp.where(geo, lo, 1.0)
+    log_r = jnp.where(geo, jnp.log(jnp.where(geo, hi, 1.0) / lo_s), 0.0)
+    tau_geo = lo_s * jnp.exp(log_r * st)
+    tau_lin = lo + (hi - lo) * st
+    tau = jnp.where(geo, tau_geo, tau_lin)
+    jac = jnp.where(geo, tau_geo * log_r, hi - lo)
+    tau = tau.reshape(*bp.shape[:-1], -1)
+    wtau = (jac * wt).reshape(tau.shape) * jnp.exp(-tau)
+
+    # Half-vector geometry at each tau node, with a phi axis appended.
+    ce = c[..., None, None]
+    se = s[..., None, None]
+    me = m[..., None, None]
+    ee = eta[..., None, None]
+    tau_e = tau[..., None]
+    ch = 1.0 / jnp.sqrt(1.0 + me * me * tau_e)
+    sh = me * _safe_sqrt(tau_e) * ch
+    a = se * sh
+    b = ce * ch
+    cpos = ce > 0
+    cs = jnp.where(cpos, ce, jnp.asarray(1e-30, dtype))
+    # Kinks in x = o.h (module docstring); the corners collapse onto one point when cos^2 alpha <= 1/2.
+    ch2 = ch * ch
+    low_slope = ch2 > 0.5
+    x13 = 2.0 * ch * ce / jnp.where(low_slope, 4.0 * ch2 - 1.0, 1.0)
+    x_lo = jnp.where(low_slope, x13, ce / ch)
+    x_hi = jnp.where(low_slope, 2.0 * ce * ch, ce / ch)
+    x_cut = ce / (2.0 * ch)
+    phi_edges = [jnp.zeros_like(a), _phi_of(x_hi, a, b), _phi_of(x_lo, a, b), _phi_of(x_cut, a, b)]
+    sp, wp = _gauss_legendre01(n_phi)
+    sp = jnp.asarray(sp, dtype)
+    wp = jnp.asarray(wp, dtype)
+    inner = 0.0
+    for p0, p1 in zip(phi_edges[:-1], phi_edges[1:]):
+        width = p1 - p0
+        phi = p0 + width * sp
+        x = a * jnp.cos(phi) + b
+        t1 = x / (cs * ch)
+        t3 = (4.0 * ch * x - 2.0 * ce) / cs
+        g_term = jnp.maximum(jnp.minimum(jnp.minimum(t1, 2.0), t3), 0.0)
+        f = _fresnel_unchecked(jnp.clip(x, 0.0, 1.0), ee)
+        inner = inner + width[..., 0] * jnp.sum(f * g_term * wp, axis=-1)
+    return jnp.sum(wtau * inner, axis=-1) / math.pi
 
 
 def rho_dt(
@@ -67,47 +197,57 @@ def rho_dt(
     eta: ArrayLike,
     normalization: Normalization = "unit",
     *,
-    n_tau: int = 48,
-    n_phi: int = 48,
+    n_tau: int = N_TAU,
+    n_phi: int = N_PHI,
+    n_fill: int = N_FILL,
 ) -> Float[Array, "..."]:
     r"""Directional transmittance of the rough boundary, Eq. (3):
-    :math:`\rho_{dt}(\omega) = 1 - \int f_r(\omega, \omega_i)\,(n\cdot\omega_i)\,d\omega_i`.
+    :math:`\rho_{dt}(\omega) = 1 - \int f_r(\omega, \omega_i)\,(n\cdot\omega_i)\,d\omega_i`,
+    with f_r the Torrance--Sparrow BRDF of Eqs. (5)--(8).
+
+    Integrated over half vectors with the integrand split at its kinks in closed form (module docstring):
+    within 1e-8 absolute of a reference integration for theta in [0, 89.5] deg, m in [0.01, 1],
+    eta in [1.05, 3] with the default orders (BENCHMARKS.md), and finite, with finite gradients, on the
+    whole domain (theta in [0, 90] deg, any m > 0, eta >= 1).
 
     Args:
         cos_theta: cosine of the direction's polar angle, in [0, 1].
-        roughness: Beckmann m (> 0).
+        roughness: Beckmann m (> 0), dimensionless.
         eta: relative refractive index (>= 1).
         normalization: ``"unit"`` (default) or ``"paper"`` (Eq. 8 as printed; warns, and can give rho_dt < 0).
-        n_tau, n_phi: quadrature orders in the slope magnitude and azimuth.
+        n_tau: Gauss--Legendre nodes on each of the 7 + n_fill pieces of the slope axis tau = (tan(theta_h)/m)^2.
+        n_phi: Gauss--Legendre nodes on each of the 3 azimuthal pieces between kinks.
+        n_fill: extra split points of the slope axis, placed in its widest gaps.
 
     Returns:
-        rho_dt, dimensionless, broadcast over the inputs.
+        rho_dt, dimensionless (in [0, 1] for ``"unit"``), broadcast over the inputs, in their float dtype.
     """
     factor = check_normalization(normalization)
     check_range("cos_theta", cos_theta, 0.0, 1.0)
     check_range("roughness", roughness, 0.0, float("inf"), lo_open=True, hi_open=True)
     check_range("eta", eta, 1.0, float("inf"), hi_open=True)
     c, m, e = jnp.broadcast_arrays(jnp.asarray(cos_theta), jnp.asarray(roughness), jnp.asarray(eta))
-    return 1.0 - (factor * math.pi) * _reflected_fraction(c, m, e, n_tau, n_phi)
-
-
-@functools.lru_cache(maxsize=None)
-def _mu_nodes(n: int):
-    x, w = np.polynomial.legendre.leggauss(n)
-    return 0.5 * (x + 1.0), 0.5 * w
+    return 1.0 - (factor * math.pi) * _reflected_fraction(c, m, e, n_tau, n_phi, n_fill)
 
 
 def rho_dt_hemispherical_average(
-    roughness: ArrayLike, eta: ArrayLike, normalization: Normalization = "unit", *, n_mu: int = 32
+    roughness: ArrayLike,
+    eta: ArrayLike,
+    normalization: Normalization = "unit",
+    *,
+    n_mu: int = 32,
+    n_tau: int = N_TAU,
+    n_phi: int = N_PHI,
+    n_fill: int = N_FILL,
 ) -> Float[Array, "..."]:
-    r"""Cosine-weighted hemispherical average :math:`2\int_0^1 \rho_{dt}(\mu)\,\mu\,d\mu` (dimensionless).
+    r"""Cosine-weighted hemispherical average :math:`2\int_0^1 \rho_{dt}(\mu)\,\mu\,d\mu` (dimensionless), Eq. (3).
 
     It is the factor that a directional--hemispherical (integrating-sphere) measurement applies to the light
-    leaving the subsurface term."""
-    mu, w = _mu_nodes(n_mu)
+    leaving the subsurface term. Gauss--Legendre with ``n_mu`` nodes in mu = cos(theta)."""
+    mu, w = _gauss_legendre01(n_mu)
     m = jnp.asarray(roughness)[..., None]
     e = jnp.asarray(eta)[..., None]
     dtype = jnp.result_type(m, e, float)
     mu = jnp.asarray(mu, dtype)
-    r = rho_dt(mu, m, e, normalization)
+    r = rho_dt(mu, m, e, normalization, n_tau=n_tau, n_phi=n_phi, n_fill=n_fill)
     return 2.0 * jnp.sum(r * mu * jnp.asarray(w, dtype), axis=-1)

@@ -1,0 +1,133 @@
+"""``fit-pigment export``: fits -> the JSON library, renderer files and OpenEXR tables (issue 6).
+
+``fit-pigment export --fit DIR/fit.json [...] [--format json|pbrt|mitsuba|blender|exr] [--scene scene.yaml]
+--out PATH``. ``json`` (the default) writes one library file at PATH; the other formats write a folder PATH
+holding their files and the library (``library.json``). A scene (:mod:`naraehon_fit._scene`) restricts what
+is computed: its pigments and grains, one colour mode, the tables it names.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from collections.abc import Sequence
+
+from ._errors import InputError
+
+__all__ = ["export", "export_main"]
+
+_DEFAULT_COLOUR = {"json": "both", "pbrt": "spectral", "mitsuba": "spectral", "blender": "rgb", "exr": "rgb"}
+
+
+def export(
+    fit_paths: Sequence[str],
+    out: str,
+    *,
+    fmt: str | None = None,
+    scene=None,
+    colour: str | None = None,
+) -> list[str]:
+    """Export fits; returns the files written. ``scene`` is a :class:`~naraehon_fit._scene.Scene` or None
+    (everything: all pigments, their measured grains, both colour modes for json, all tables for exr)."""
+    from ._geometry import Geometry
+    from ._library import _pigment_name, _read_fit_doc, build_library, write_library
+    from ._scene import FORMATS, TABLES, Scene
+
+    scene = scene or Scene()
+    fmt = fmt or scene.renderer or "json"
+    if fmt not in FORMATS:
+        raise InputError(f"format {fmt!r}: valid values are {', '.join(FORMATS)}", key="--format")
+    colour = colour or scene.colour or _DEFAULT_COLOUR[fmt]
+    if fmt == "blender":
+        colour = "rgb"  # Cycles is RGB
+    tables = scene.tables if scene.tables is not None else (TABLES if fmt == "exr" else ())
+    if "profile" in tables and colour == "spectral":
+        colour = "both"  # the profile is per RGB channel
+    if not fit_paths:
+        raise InputError("give at least one --fit DIR/fit.json", key="--fit")
+    if scene.pigments is not None:
+        names = {_pigment_name(_read_fit_doc(p), p) for p in fit_paths}
+        missing = sorted(set(scene.pigments) - names)
+        if missing:
+            raise InputError(f"the scene names pigment(s) {', '.join(missing)} that no --fit provides "
+                             f"(fits: {', '.join(sorted(names))})", key="pigments")
+    doc = build_library(list(fit_paths), grains=scene.pigments, colour=colour)
+    written: list[str] = []
+    if fmt == "json":
+        written.append(write_library(doc, out))
+        out_dir = os.path.dirname(os.path.abspath(out))
+    else:
+        out_dir = out
+        if os.path.exists(out_dir) and not os.path.isdir(out_dir):
+            raise InputError(f"--out must be a folder for --format {fmt}", key="--out", file=out_dir)
+        os.makedirs(out_dir, exist_ok=True)
+        written.append(write_library(doc, os.path.join(out_dir, "library.json")))
+        from . import _renderers
+
+        if fmt == "pbrt":
+            written += _renderers.write_pbrt(doc, out_dir, "rgb" if colour == "rgb" else "spectral")
+        elif fmt == "mitsuba":
+            written += _renderers.write_mitsuba(doc, out_dir, "rgb" if colour == "rgb" else "spectral")
+        elif fmt == "blender":
+            written += _renderers.write_blender(doc, out_dir)
+    if tables:
+        from . import _exr
+        from ._renderers import material_id
+
+        tdir = out_dir if fmt != "json" else os.path.join(out_dir, "tables")
+        if "rho_dt_lut" in tables:
+            done = set()
+            for p in doc["pigments"]:
+                for g in p["grains"]:
+                    eta = g["rgb"]["eta"] if "rgb" in g else g["eta"]
+                    eta = float(sum(eta) / len(eta)) if isinstance(eta, list) else float(eta)
+                    key = (round(eta, 12), p["beckmann_normalization"])
+                    if key in done:
+                        continue
+                    done.add(key)
+                    written.append(_exr.write_rho_dt_lut(os.path.join(tdir, f"rho_dt_eta{eta:.4f}.exr"), eta,
+                                                         normalization=p["beckmann_normalization"]))
+        if "profile" in tables:
+            for p in doc["pigments"]:
+                for g in p["grains"]:
+                    written.append(_exr.write_profile(os.path.join(tdir, f"profile_{material_id(p['name'], g)}.exr"),
+                                                      g["rgb"]))
+        if "swatches" in tables and doc["pigments"]:
+            gd = scene.swatch_geometry
+            if gd is not None:
+                geom = Geometry(**gd)
+            else:
+                geom = Geometry(**doc["pigments"][0]["measurement_geometry"])
+            written += list(_exr.write_swatches(os.path.join(tdir, "swatches.exr"),
+                                                os.path.join(tdir, "swatches.png"), doc, geom))
+    return written
+
+
+def export_main(argv: Sequence[str] | None = None) -> int:
+    """The ``fit-pigment export`` command. Exit 0 on success, 2 on usage or input errors."""
+    ap = argparse.ArgumentParser(prog="fit-pigment export", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--fit", nargs="+", action="extend", required=True, metavar="FIT_JSON",
+                    help="fit.json file(s) written by fit-pigment (one pigment each)")
+    ap.add_argument("--format", choices=("json", "pbrt", "mitsuba", "blender", "exr"), default=None,
+                    help="json (default: one library file) or a renderer / EXR folder")
+    ap.add_argument("--scene", default=None, help="scene YAML: pigments/grains used, renderer, colour, tables")
+    ap.add_argument("--colour", choices=("spectral", "rgb", "both"), default=None, help="override the colour mode")
+    ap.add_argument("--out", required=True, help="output file (json) or folder (other formats)")
+    ap.add_argument("--quiet", action="store_true")
+    try:
+        args = ap.parse_args(argv)
+    except SystemExit as e:
+        return 0 if e.code == 0 else 2
+    try:
+        from ._scene import load_scene
+
+        scene = load_scene(args.scene) if args.scene else None
+        written = export(args.fit, args.out, fmt=args.format, scene=scene, colour=args.colour)
+    except InputError as e:
+        print(f"fit-pigment export: error: {e}", file=sys.stderr)
+        return 2
+    if not args.quiet:
+        for w in written:
+            print(w)
+    return 0

@@ -1,0 +1,180 @@
+"""The least-squares fit (issue 4): recovery of known truth from the synthetic generator, calibrated
+uncertainties, the structured Jacobian against plain forward-mode AD, and failures reported as failures.
+
+The truth is independent of the fitter: :mod:`naraehon_fit.synth` draws spectra from stated parameters through
+``predict_spectrum``; the fitter sees only the spectra (and their std)."""
+
+from __future__ import annotations
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from naraehon_fit import synth
+from naraehon_fit._errors import InputError
+from naraehon_fit._fit import (
+    FitFailed,
+    _bspline_basis,
+    _residual_function,
+    fit_grid,
+    fit_pigment,
+    prepare,
+)
+from naraehon_fit._options import FitOptions, ModelOptions
+
+WL = np.arange(400.0, 701.0, 10.0)
+PIGMENT = "gunjo-artificial"
+SCALARS = ("eta", "m_ref", "beta", "gamma")
+
+
+def _truth_quantities(truth):
+    sa = synth.sigma_a_truth(PIGMENT, WL)
+    ss = synth.sigma_s_truth(PIGMENT, WL)
+    return {
+        "sigma_a": sa,
+        "sigma_s_prime": ss,
+        "albedo": ss / (sa + ss),
+        **{k: truth[k] for k in SCALARS},
+    }
+
+
+@pytest.fixture(scope="module")
+def noise_free():
+    ms, truth = synth.make_series(PIGMENT, noise=False, seed=0)
+    fit = FitOptions(rtol=1e-10, atol=1e-12)
+    return fit_pigment(ms, ModelOptions(grain_law="scattering"), fit), truth
+
+
+@pytest.fixture(scope="module")
+def noisy():
+    ms, truth = synth.make_series(PIGMENT, noise=True, seed=0)
+    return fit_pigment(ms, ModelOptions(grain_law="scattering"), FitOptions()), truth
+
+
+def test_noise_free_spectra_reproduced(noise_free):
+    result, _ = noise_free
+    assert result.converged
+    rel = np.abs(result.model_spectra / result.problem.y - 1.0)
+    assert rel.max() < 1e-6, rel.max()
+
+
+def test_noise_free_parameters_recovered(noise_free):
+    result, truth = noise_free
+    expect = _truth_quantities(truth)
+    checked = 0
+    for name, value in expect.items():
+        q = result.quantities[name]
+        det = np.atleast_1d(q.determined)
+        assert det.all(), f"{name} flagged undetermined on data that fix it (0.5 mm spot, 9 grain sizes)"
+        rel = np.abs(np.atleast_1d(q.value) / np.atleast_1d(value) - 1.0)
+        assert rel.max() < 1e-6, (name, rel.max())
+        checked += rel.size
+    assert checked == 3 * WL.size + len(SCALARS)
+
+
+def test_noisy_truth_within_three_sigma(noisy):
+    result, truth = noisy
+    expect = _truth_quantities(truth)
+    z = []
+    for name, value in expect.items():
+        q = result.quantities[name]
+        det = np.atleast_1d(q.determined)
+        zz = (np.atleast_1d(q.value) - np.atleast_1d(value)) / np.atleast_1d(q.sigma)
+        z.extend(np.abs(zz[det]).tolist())
+    z = np.asarray(z)
+    assert z.size >= 3 * WL.size
+    frac = np.mean(z < 3.0)
+    assert frac >= 0.95, f"only {frac:.1%} of parameters within 3 sigma (max |z| = {z.max():.2f})"
+    # and the uncertainties are not absurdly inflated: the scalars must be well determined
+    for name in SCALARS:
+        q = result.quantities[name]
+        assert q.sigma < 0.05 * abs(q.value) + 0.01
+
+
+def test_structured_jacobian_matches_forward_mode():
+    ms, _ = synth.make_series(PIGMENT, noise=False, seed=0)
+    ms = ms[::3]
+    for opts in (
+        ModelOptions(grain_law="power", instrument_scale="shared"),
+        ModelOptions(grain_law="scattering", spectral_basis="bspline", scattering_basis="grid"),
+    ):
+        prob = prepare(ms, opts, FitOptions(wavelength_nm={"start": 400, "stop": 700, "step": 50}))
+        res, plain, jac = _residual_function(prob)
+        theta = jnp.asarray(np.random.default_rng(3).normal(0.0, 0.7, prob.param.size))
+        y, w = jnp.asarray(prob.y), jnp.asarray(prob.weight) * 1.7
+        j_ref = jax.jacfwd(plain)(theta, y, w)
+        np.testing.assert_allclose(jac(theta, y, w), j_ref, rtol=1e-10, atol=1e-12 * float(jnp.abs(j_ref).max()))
+        np.testing.assert_allclose(jax.jacfwd(res)(theta, y, w), j_ref, rtol=1e-10, atol=1e-12 * float(jnp.abs(j_ref).max()))
+
+
+def test_reparametrisation_finite_at_extremes():
+    """Bounds by reparametrisation: any real theta maps inside the bounds, with finite values and gradients."""
+    ms, _ = synth.make_series(PIGMENT, noise=False, seed=0)
+    opts = ModelOptions(grain_law="power")
+    prob = prepare(ms[:2], opts, FitOptions(wavelength_nm={"start": 400, "stop": 700, "step": 100}))
+    for big in (-40.0, 40.0):
+        theta = jnp.full(prob.param.size, big)
+        q = prob.param.quantities(theta)
+        b = opts.eta_bounds
+        assert b.lo <= float(q["eta"]) <= b.hi
+        assert opts.k_bounds.lo <= float(q["k"]) <= opts.k_bounds.hi
+        assert np.all(np.asarray(q["sigma_a"]) > 0)
+        g = jax.grad(lambda t: jnp.sum(prob.residuals(t) ** 2))(theta)
+        assert np.all(np.isfinite(np.asarray(g)))
+
+
+def test_bspline_partition_of_unity_and_power_law_exact():
+    x = np.log(WL)
+    b = _bspline_basis(x, 4)
+    np.testing.assert_allclose(b.sum(axis=1), 1.0, atol=1e-14)
+    # a cubic spline space in log(lambda) contains straight lines: log(s0 (lambda/550)^-b) is exact
+    target = np.log(90.0) - 0.5 * (x - np.log(550.0))
+    c = np.linalg.lstsq(b, target, rcond=None)[0]
+    np.testing.assert_allclose(b @ c, target, atol=1e-12)
+
+
+def test_wide_illumination_flags_length_scale():
+    """MODEL.md: with illumination much wider than the diffusion length and the paper's law, only alpha' is
+    determined: sigma_a and sigma_s' must be reported undetermined, alpha' determined."""
+    import dataclasses
+
+    ms, _ = synth.make_series(PIGMENT, noise=False, seed=0)
+    wide = [dataclasses.replace(m, geometry=dataclasses.replace(m.geometry, spot_radius_mm=None)) for m in ms[::2]]
+    from naraehon_fit._model import predict_spectrum
+
+    params = synth.truth_parameters(PIGMENT, wide[0].wavelength_nm)
+    wide = [
+        dataclasses.replace(m, values=np.asarray(predict_spectrum(params, m.geometry, m.grain_size_um, "paper")))
+        for m in wide
+    ]
+    r = fit_pigment(wide, ModelOptions(grain_law="paper"), FitOptions(wavelength_nm={"start": 400, "stop": 700, "step": 25}))
+    assert np.all(r.quantities["albedo"].determined)
+    assert not np.any(r.quantities["sigma_a"].determined)
+    assert not np.any(r.quantities["sigma_s_prime"].determined)
+    assert np.all(np.isnan(r.quantities["sigma_a"].sigma))
+    assert r.null_directions.shape[1] >= 1
+    assert any("sigma_a" in u for u in r.undetermined())
+
+
+def test_not_converged_is_a_failure():
+    ms, _ = synth.make_series(PIGMENT, noise=True, seed=0)
+    with pytest.raises(FitFailed, match="did not converge"):
+        fit_pigment(ms[:3], ModelOptions(grain_law="scattering"), FitOptions(max_steps=2, wavelength_nm={"start": 400, "stop": 700, "step": 50}))
+
+
+def test_input_errors():
+    ms, _ = synth.make_series(PIGMENT, noise=False, seed=0)
+    with pytest.raises(InputError, match="beyond the measured range"):
+        fit_pigment(ms, ModelOptions(), FitOptions(wavelength_nm={"start": 300, "stop": 700, "step": 10}))
+    with pytest.raises(InputError, match="at least two distinct"):
+        fit_pigment(ms[:1], ModelOptions(grain_law="power"), FitOptions())
+    with pytest.raises(InputError, match="no measurements"):
+        fit_pigment([], ModelOptions(), FitOptions())
+
+
+def test_fit_grid_inclusive():
+    g = fit_grid(FitOptions(wavelength_nm={"start": 400, "stop": 700, "step": 10}))
+    assert g[0] == 400 and g[-1] == 700 and g.size == 31 and math.isclose(g[1] - g[0], 10)
