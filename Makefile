@@ -20,7 +20,10 @@ test: $(STAMP)
 	$(PY) -m pytest -n 2 -q
 
 bench: $(STAMP)
-	$(PY) -m benchmarks.run
+	$(PY) -m benchmarks.run $(BENCH_ARGS)
+
+stress: $(STAMP)
+	$(PY) -m benchmarks.run --only stress $(BENCH_ARGS)
 
 clean:
 	rm -rf $(VENV) out .pytest_cache

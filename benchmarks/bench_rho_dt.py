@@ -4,7 +4,7 @@ Run ``.venv/bin/python -m benchmarks.bench_rho_dt`` (``--smoke`` for a tiny run 
 Points: theta uniform in [0, 89.5] deg, m log-uniform in [0.01, 1], eta uniform in [1.05, 3] (seeded).
 Timing: ``jax.jit`` compiled before timing; median and min-max of ``--runs`` calls on the whole batch.
 Errors (float64): against the independent half-vector reference of ``benchmarks.rho_dt_reference`` on a random
-subset of ``--n-ref`` points plus grazing-angle points, and against the library at a much higher setting on the
+subset of ``--n-ref`` points plus ``--n-grazing`` grazing-angle points and the 40 corners of the domain, and against the library at a much higher setting on the
 whole batch. float32: largest difference from the float64 result of the same setting, relative to it.
 """
 
@@ -27,16 +27,14 @@ from naraehon_fit.optics import _rho_dt as impl
 from .rho_dt_reference import rho_dt_reference
 
 SETTINGS = [  # (n_tau, n_phi, n_fill)
-    (8, 6, 3),
-    (10, 8, 3),
-    (12, 10, 3),
-    (14, 10, 3),
-    (16, 8, 3),
-    (16, 10, 3),
+    (8, 6, 1),
+    (10, 8, 2),
+    (12, 8, 2),
+    (12, 10, 2),
+    (14, 10, 2),
     (16, 10, 2),
-    (12, 10, 6),
-    (16, 12, 6),
-    (20, 12, 3),
+    (14, 12, 3),
+    (16, 12, 3),
 ]
 HIGH = (28, 20, 8)
 
@@ -47,6 +45,12 @@ def sample(n: int, seed: int = 0):
     m = np.exp(rng.uniform(np.log(0.01), 0.0, n))
     eta = rng.uniform(1.05, 3.0, n)
     return theta, m, eta
+
+
+def edge_points():
+    """The corners of the accuracy domain (and two grazing angles inside it)."""
+    pts = [(t, m, e) for t in (0.0, 45.0, 80.0, 88.0, 89.5) for m in (0.01, 0.1, 0.5, 1.0) for e in (1.05, 3.0)]
+    return tuple(np.array(pts).T)
 
 
 def grazing_points(n: int, seed: int = 1):
@@ -73,9 +77,10 @@ def run(n_points: int, n_ref: int, n_grazing: int, runs: int, settings, high=HIG
     mu = np.cos(np.radians(theta))
     idx = np.random.default_rng(2).choice(n_points, size=min(n_ref, n_points), replace=False)
     g_theta, g_m, g_eta = grazing_points(n_grazing)
-    r_theta = np.concatenate([theta[idx], g_theta])
-    r_m = np.concatenate([m[idx], g_m])
-    r_eta = np.concatenate([eta[idx], g_eta])
+    e_theta, e_m, e_eta = edge_points() if n_grazing > 1 else ((), (), ())
+    r_theta = np.concatenate([theta[idx], g_theta, e_theta])
+    r_m = np.concatenate([m[idx], g_m, e_m])
+    r_eta = np.concatenate([eta[idx], g_eta, e_eta])
     t0 = time.perf_counter()
     ref = rho_dt_reference(r_theta, r_m, r_eta)
     t_ref = time.perf_counter() - t0
@@ -125,12 +130,12 @@ def main(argv=None):
     p.add_argument("--n", type=int, default=10_000, help="batch size")
     p.add_argument("--n-ref", type=int, default=150, help="random points checked against the reference")
     p.add_argument("--n-grazing", type=int, default=50, help="grazing points added to the reference check")
-    p.add_argument("--runs", type=int, default=7)
+    p.add_argument("--runs", type=int, default=5)
     a = p.parse_args(argv)
     if a.smoke:
         a.n, a.n_ref, a.n_grazing, a.runs = 64, 2, 1, 5
-        settings = [(impl.N_TAU, impl.N_PHI, impl.N_FILL), (8, 6, 3)]
-        high = (20, 12, 6)
+        settings = [(impl.N_TAU, impl.N_PHI, impl.N_FILL)]
+        high = (16, 10, 3)
     else:
         settings, high = SETTINGS, HIGH
     print(f"# rho_dt benchmark: {a.n} points, {a.runs} runs, load {os.getloadavg()}, {platform.processor()}")

@@ -202,7 +202,7 @@ def reflectance_cases() -> list[Case]:
         def fn(sa, ss, eta, m, dark, g=g):
             return nf.reflectance_factor(g, sa, ss, eta, m, darkening=dark)
 
-        label = (f"reflectance_factor {g.kind[:5]} {g.incidence_deg:g}/{g.view_deg:g}/{g.azimuth_deg:g} deg, "
+        label = (f"reflectance_factor {g.kind[:5]} {g.incidence_deg:.10g}/{g.view_deg:.10g}/{g.azimuth_deg:g} deg, "
                  f"spot {g.spot_radius_mm if g.spot_radius_mm is not None else 'wide'}")
         out.append(Case(label, fn, ("sigma_a", "sigma_s_prime", "eta", "roughness", "darkening"),
                         _scalar_draw("sigma_a", "sigma_s", "eta", "m", "darkening"), 6_000, 1024))
@@ -312,11 +312,14 @@ def run_case(case: Case, n: int, seed: int) -> SweepResult:
     )
 
 
-def sweep(scale: float = 1.0, seed: int = 0, *, include_reflectance: bool = True,
+def sweep(scale: float = 1.0, seed: int = 0, *, include_reflectance: bool = True, only: str | None = None,
           progress: Callable[[str], None] | None = None) -> list[SweepResult]:
-    """Run every case with ``max(16, round(scale * n_full))`` points (per dtype)."""
+    """Run every case (or those whose name contains ``only``) with ``max(16, round(scale * n_full))`` points
+    per dtype."""
     say = progress or (lambda s: None)
     cases = optics_cases() + (reflectance_cases() if include_reflectance else [])
+    if only:
+        cases = [c for c in cases if only in c.name]
     results = []
     for case in cases:
         n = max(16, int(round(scale * case.n_full)))
@@ -360,8 +363,23 @@ def _replace(m, **kw):
     return dataclasses.replace(m, **kw)
 
 
+ADVERSARIAL_NAMES = (
+    "all-zero spectra",
+    "saturated spectra (all 1)",
+    "single wavelength (default basis)",
+    "single wavelength (grid basis)",
+    "one grain only",
+    "one grain only, law 'scattering'",
+    "duplicate spectra",
+    "huge noise (std 1)",
+    "geometry at 89.9 deg",
+    "NaN in the data",
+)
+
+
 def adversarial_cases(grid=ADV_GRID) -> list[tuple[str, list, Any, Any]]:
-    """(name, measurements, ModelOptions, FitOptions) of the adversarial fits (SYNTHETIC data)."""
+    """(name, measurements, ModelOptions, FitOptions) of the adversarial fits (SYNTHETIC data), in the order of
+    :data:`ADVERSARIAL_NAMES`."""
     import naraehon_fit as nf
     from naraehon_fit._options import FitOptions, ModelOptions
 
@@ -376,7 +394,7 @@ def adversarial_cases(grid=ADV_GRID) -> list[tuple[str, list, Any, Any]]:
                                 geometry=geom, grain_size_um=d) for d in ADV_SIZES_UM]
     fit_one_wl = FitOptions(wavelength_nm={"start": 550.0, "stop": 555.0, "step": 10.0})
     grazing = nf.Geometry(89.9, 0.0, 180.0, 0.5)
-    return [
+    cases = [
         ("all-zero spectra", [_replace(m, values=np.zeros_like(m.values)) for m in base], paper, fit),
         ("saturated spectra (all 1)", [_replace(m, values=np.ones_like(m.values)) for m in base], paper, fit),
         ("single wavelength (default basis)", single_wl, paper, fit_one_wl),
@@ -389,6 +407,8 @@ def adversarial_cases(grid=ADV_GRID) -> list[tuple[str, list, Any, Any]]:
         ("NaN in the data", [_replace(base[0], values=np.where(np.arange(base[0].values.size) == 2, np.nan,
                                                                base[0].values)), base[1]], paper, fit),
     ]
+    assert tuple(c[0] for c in cases) == ADVERSARIAL_NAMES
+    return cases
 
 
 @dataclasses.dataclass
@@ -515,13 +535,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--no-fits", action="store_true", help="skip the adversarial fits")
     ap.add_argument("--no-reflectance", action="store_true", help="skip the reflectance_factor geometries")
+    ap.add_argument("--only", default=None, help="sweep only the functions whose name contains this")
     ap.add_argument("--quiet", action="store_true", help="no progress on stderr")
     a = ap.parse_args(argv)
     import naraehon_fit  # noqa: F401  (enables float64)
 
     say = (lambda s: None) if a.quiet else (lambda s: print(s, file=sys.stderr, flush=True))
     t0 = time.perf_counter()
-    results = sweep(a.scale, a.seed, include_reflectance=not a.no_reflectance, progress=say)
+    results = sweep(a.scale, a.seed, include_reflectance=not a.no_reflectance, only=a.only, progress=say)
     fits = None if a.no_fits else adversarial_fits(progress=say)
     print(markdown(results, fits, time.perf_counter() - t0))
     failed = total_nonfinite(results) > 0 or any(not r.dtype_ok for r in results)

@@ -23,6 +23,8 @@ from ._grain import (
 from ._measurement import Measurement as Measurement, Provenance as Provenance
 from ._readers import InputWarning as InputWarning, read_measurement as read_measurement
 from ._config import Config as Config, load_config as load_config
+from ._posterior import PosteriorResult as PosteriorResult, sample_posterior as sample_posterior
+from ._posterior_options import PosteriorOptions as PosteriorOptions
 from ._reflectance import reflectance_components as reflectance_components, reflectance_factor as reflectance_factor
 from ._fit import (
     FitFailed as FitFailed,

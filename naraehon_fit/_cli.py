@@ -153,7 +153,7 @@ def _summary_table(result, delta_e, comparison):
     for i, m in enumerate(prob.measurements):
         resid = result.model_spectra[i] - prob.y[i]
         t.add_row(
-            pathlib.Path(prob.labels[i]).name,
+            str((m.sample or {}).get("label") or pathlib.Path(prob.labels[i]).name),
             "" if m.grain is None else f"#{m.grain}",
             f"{prob.d_um[i]:g}",
             f"{np.sqrt(np.mean(resid ** 2)):.2e}",
@@ -289,10 +289,12 @@ def _fit_main(argv: Sequence[str]) -> int:
         out_console.print("[yellow]poorly determined (1σ > 50%):[/] " + "; ".join(poor))
     if post is not None:
         for line in _posterior_lines(post):
-            out_console.print(line, highlight=False)
+            out_console.print(line, highlight=False, markup=False)
     out_console.print(f"wrote {', '.join(str(p) for p in written)} in {time.perf_counter() - _T_START:.2f} s")
     if post is not None and not post.converged:
-        console.print(f"[bold red]fit-pigment: the posterior did not converge:[/] {post.chain.reason}",
+        from rich.markup import escape
+
+        console.print(f"[bold red]fit-pigment: the posterior did not converge:[/] {escape(post.chain.reason)}",
                       highlight=False)
         return 3
     return 0

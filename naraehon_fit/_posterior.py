@@ -11,8 +11,10 @@ walkers (emcee ``vectorize=True``), differentiated for NUTS, and re-used without
 of the same shape (simulation-based calibration). A non-finite value is returned as -inf, never NaN.
 
 Sampling (emcee): walkers start in a small ball around the least-squares solution, drawn from the Laplace
-approximation of the posterior there (the Hessian of -ln p(theta | y), prior included, so that directions the
-data leave free still get the prior's width); the chain is checked every ``check_every`` steps and stops when
+approximation of the posterior there (Gauss--Newton curvature of the likelihood plus the prior's, so that
+directions the data leave free still get a finite width, capped at 1 in theta); coordinates the least-squares
+solver let drift where the prior has no mass (e.g. the length scale where the data do not fix it) are first moved
+back to within 3 prior standard deviations; the chain is checked every ``check_every`` steps and stops when
 every parameter has N > 50 tau and tau changed by less than 1% (emcee's integrated autocorrelation time,
 :func:`emcee.autocorr.integrated_time`), or at the step cap (then reported as not converged). Every step goes to
 an HDF5 file in emcee's :class:`emcee.backends.HDFBackend` layout, with the sampler's random state, so that
@@ -66,6 +68,8 @@ _PCTS = (2.5, 16.0, 50.0, 84.0, 97.5)
 # Relative distance (in the sigmoid's image, 0..1) from a bound within which a parameter is "at the bound".
 _BOUND_TOL = 1e-3
 _ALBEDO_BOUND_TOL = 1e-6
+# largest standard deviation (theta units) of the walkers' start ball along any direction, before init_scale
+_MAX_START_SD = 1.0
 
 
 # --- the log-density ------------------------------------------------------------------------------------------
@@ -144,7 +148,24 @@ def _laplace_factor(lp: LogPosterior, theta0: np.ndarray) -> np.ndarray:
     ev, vec = np.linalg.eigh(h)
     ev = np.abs(ev)
     ev = np.maximum(ev, 1e-12 * max(ev.max(), 1e-300))
-    return vec / np.sqrt(ev)
+    # a direction only the (nearly flat) prior constrains gets at most unit width in theta
+    return vec * np.minimum(1.0 / np.sqrt(ev), _MAX_START_SD)
+
+
+def _prior_aware_start(lp: LogPosterior, theta0: np.ndarray) -> np.ndarray:
+    """The least-squares solution, with coordinates the data left to drift where the prior has no mass moved
+    back: the length scale to within 3 prior sd of its median, every coordinate to |u| <= 12 (the sigmoid's
+    image within 6e-6 of a bound). Only the walkers' start is moved, never the sampled density."""
+    th = np.array(theta0, dtype=np.float64)
+    pr = lp.prior
+    if pr.gauss_index.size:
+        span = pr.L_hi - pr.L_lo
+        u = th[pr.gauss_index]
+        L = pr.L_lo + span / (1.0 + np.exp(-np.clip(u, -700, 700)))
+        Lc = np.clip(L, pr.mu - 3 * pr.sd, pr.mu + 3 * pr.sd)
+        p = np.clip((Lc - pr.L_lo) / span, 1e-12, 1 - 1e-12)
+        th[pr.gauss_index] = np.where(Lc != L, np.log(p) - np.log1p(-p), u)
+    return np.clip(th, -12.0, 12.0)
 
 
 # --- the chain storage ----------------------------------------------------------------------------------------
@@ -397,8 +418,9 @@ def run_emcee(
         resume = False
     if not resume:
         rng = np.random.default_rng(opts.seed)
-        L = _laplace_factor(lp, np.asarray(theta0, dtype=np.float64))
-        p0 = np.asarray(theta0)[None, :] + opts.init_scale * rng.standard_normal((nw, ndim)) @ L.T
+        start = _prior_aware_start(lp, theta0)
+        L = _laplace_factor(lp, start)
+        p0 = start[None, :] + opts.init_scale * rng.standard_normal((nw, ndim)) @ L.T
         backend.reset(nw, ndim)
         if path is not None:
             backend.create_file(fp)
@@ -507,8 +529,9 @@ def run_nuts(
 
     t0 = time.perf_counter()
     rng = np.random.default_rng(opts.seed)
-    L = _laplace_factor(lp, np.asarray(theta0, dtype=np.float64))
-    inits = jnp.asarray(np.asarray(theta0)[None] + opts.init_scale * rng.standard_normal((no.chains, lp.ndim)) @ L.T)
+    start = _prior_aware_start(lp, theta0)
+    L = _laplace_factor(lp, start)
+    inits = jnp.asarray(start[None] + opts.init_scale * rng.standard_normal((no.chains, lp.ndim)) @ L.T)
     keys = jax.random.split(jax.random.key(opts.seed), 2 * no.chains)
 
     @jax.jit

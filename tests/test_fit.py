@@ -99,7 +99,7 @@ def test_structured_jacobian_matches_forward_mode():
     ms = ms[::3]
     for opts in (
         ModelOptions(grain_law="power", instrument_scale="shared"),
-        ModelOptions(grain_law="scattering", spectral_basis="bspline", scattering_basis="grid"),
+        ModelOptions(grain_law="scattering", spectral_basis="bspline", n_basis=4, scattering_basis="grid"),
     ):
         prob = prepare(ms, opts, FitOptions(wavelength_nm={"start": 400, "stop": 700, "step": 50}))
         res, plain, jac = _residual_function(prob)

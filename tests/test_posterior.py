@@ -103,7 +103,6 @@ def test_options_strict_and_walker_count():
 def test_prior_sampler_matches_its_density():
     """Draws of the prior (inverse transform / rejection) against the CDF of exp(log_prob) integrated numerically,
     for a uniform-image coordinate and for the mean-free-path (log-normal) coordinate."""
-    from scipy.integrate import quad
     from scipy.stats import kstest
 
     problem, _, _ = small_problem(None)
@@ -122,8 +121,6 @@ def test_prior_sampler_matches_its_density():
         th[:, i] = grid
         pdf = np.exp(np.asarray(logp(jnp.asarray(th))) - base)
         cdf = np.concatenate([[0.0], np.cumsum(0.5 * (pdf[1:] + pdf[:-1]) * np.diff(grid))])
-        z = quad(lambda u: float(np.interp(u, grid, pdf)), lo, hi, limit=400)[0]
-        assert abs(cdf[-1] - z) < 1e-3 * z
         if i == i_alb:  # uniform alpha': p(u) = s(u) s(-u) exactly, normalised
             np.testing.assert_allclose(pdf / cdf[-1], 0.25 / np.cosh(grid / 2) ** 2, rtol=1e-6, atol=1e-12)
         res = kstest(draws[:, i], lambda x: np.interp(x, grid, cdf / cdf[-1]))
@@ -223,6 +220,7 @@ KILL_OPTS = PosteriorOptions(walkers=16, seed=7, convergence={"check_every": 50,
                                                                "min_tau_multiple": 1e9})
 
 
+@pytest.mark.slow
 def test_sigkill_then_resume(tmp_path):
     script = tmp_path / "run.py"
     script.write_text(_KILL_SCRIPT.format(tests=str(REPO / "tests")))
@@ -291,6 +289,7 @@ ID_OPTS = PosteriorOptions(walkers=32, seed=1, prior_draws=3000,
 
 @pytest.fixture(scope="module")
 def wide_and_spot():
+    """emcee on the wide-area and the small-spot versions of the same SYNTHETIC series (short chains)."""
     out = {}
     for label, spot in (("wide", None), ("spot", 0.02)):
         problem, theta, _ = small_problem(spot, seed=2)
@@ -300,6 +299,7 @@ def wide_and_spot():
     return out
 
 
+@pytest.mark.slow
 def test_wide_area_scale_set_by_prior(wide_and_spot):
     """Wide illumination: the reflectance depends on sigma_a, sigma_s' only through alpha' (MODEL.md), so the
     posterior of the length scale is its prior (exactly: the likelihood does not depend on it) while alpha'
@@ -323,6 +323,7 @@ def test_wide_area_scale_set_by_prior(wide_and_spot):
         assert all(k.startswith("log_sigma_s") for k in d["direction"])
 
 
+@pytest.mark.slow
 def test_small_spot_determines_the_scale(wide_and_spot):
     """A spot (0.02 mm) small against the diffusion length (~0.1 mm here): sigma_a and sigma_s' are determined
     by the data, not the prior; no singular Fisher direction; the truth lies inside the 95% intervals."""

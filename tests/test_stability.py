@@ -220,31 +220,39 @@ def test_microfacet_random_points_are_finite(dtype):
 
 
 # ------------------------------------------------------------------------------------ the measurement prediction
-GEOMETRIES = [  # each costs a compilation per dtype: the edges only (normal, grazing; tiny, huge, infinite spots)
-    nf.Geometry(0.0, 0.0, 180.0, None),
-    nf.Geometry(89.999, 89.999, 180.0, 1e-6),
-    nf.Geometry(89.999, 0.0, 0.0, 1e6),
-    nf.Geometry(89.999, kind="hemispherical", spot_radius_mm=1e-6),
+# Each geometry costs a compilation (with rho_dt's gradient) per dtype, so only two: grazing light, normal view
+# and the smallest spot; grazing light, hemispherical, infinite spot. The other spot radii and angles are covered
+# by the dipole_disk and rho_dt tests above, whose edges these merely assemble.
+GEOMETRIES = [
+    nf.Geometry(89.999, 0.0, 0.0, 1e-6),
+    nf.Geometry(89.999, kind="hemispherical", spot_radius_mm=math.inf),
 ]
 
 
 @functools.lru_cache(maxsize=None)
 def _reflectance_grads(geometry):
+    """Per-point values and the gradients (elementwise in sigma, summed over wavelength in eta and m): one jit."""
+
     def f(sa, ss, eta, m):
-        return jnp.sum(nf.reflectance_factor(geometry, sa, ss, eta, m))
+        return nf.reflectance_factor(geometry, sa, ss, eta, m)
 
-    return jax.jit(jax.value_and_grad(f, argnums=(0, 1, 2, 3)))
+    @jax.jit
+    def value_and_grads(sa, ss, eta, m):
+        grads = jax.grad(lambda *a: jnp.sum(f(*a)), argnums=(0, 1, 2, 3))(sa, ss, eta, m)
+        return f(sa, ss, eta, m), grads
+
+    return value_and_grads
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("dtype", DTYPES, ids=["f64", "f32"])
 @pytest.mark.parametrize("geometry", GEOMETRIES, ids=lambda g: f"{g.kind[:4]}-{g.incidence_deg}-{g.spot_radius_mm}")
 def test_reflectance_factor_edges_are_finite(geometry, dtype):
     sa = np.array([0.0, 1e-12, 1.0, 1e6, 0.0, 1e6], dtype)
     ss = np.array([1e-9, 1.0, 1e6, 1e-9, 1e6, 1e6], dtype)
     for eta, m in [(1.0, 1e-4), (1.5, 0.3), (4.0, 10.0)]:
-        v, grads = _reflectance_grads(geometry)(sa, ss, dtype(eta), dtype(m))
-        assert v.dtype == dtype
-        per_point = nf.reflectance_factor(geometry, sa, ss, dtype(eta), dtype(m))
+        per_point, grads = _reflectance_grads(geometry)(sa, ss, dtype(eta), dtype(m))
+        assert per_point.dtype == dtype
         for what, a in zip(("value", "d/dsigma_a", "d/dsigma_s", "d/deta", "d/dm"), (per_point, *grads)):
             assert np.isfinite(np.asarray(a, np.float64)).all(), (what, eta, m, np.asarray(a))
 

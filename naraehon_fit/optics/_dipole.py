@@ -308,9 +308,11 @@ def _polish_small_albedo(alpha, total, kappa):
     u = jnp.sqrt(3.0 * (1.0 - a))
     e1 = jnp.exp(-u)
     e2 = jnp.exp(-kappa * u)
-    r = 0.5 * a * (e1 + e2)
-    dr = 0.5 * (e1 + e2) + 0.5 * a * (e1 + kappa * e2) * 1.5 / u  # du/dalpha' = -3/(2u)
-    return jnp.where(small, a - (r - total) / dr, alpha)
+    h = 0.5 * (e1 + kappa * e2) * 1.5 / u  # du/dalpha' = -3/(2u)
+    dr = 0.5 * (e1 + e2) + a * h
+    # a - (R(a) - total)/R'(a) with R = a (e1 + e2)/2, rearranged to (total + a^2 h)/R': the same Newton step
+    # without the cancellation between a and its correction (which cost float32 all digits at total ~ 1e-16).
+    return jnp.where(small, (total + a * a * h) / dr, alpha)
 
 
 @jax.custom_jvp

@@ -17,15 +17,20 @@ three branches of Eq. (6); max(0, .) is the visibility cut-off cos(theta_i) > 0.
 For fixed alpha the integrand is a function of x = o.h alone, which is linear in cos(phi), and it has kinks at
 closed-form x: the cut-off x_0 = c/(2 cos alpha), and the corners of the min,
 x = 2c cos(alpha)/(4cos^2 alpha - 1) and x = 2c cos(alpha) when cos^2 alpha > 1/2, else x = c/cos(alpha).
-Gauss--Legendre on the (at most three) phi pieces between them converges exponentially.
+Gauss--Legendre on the (at most three) phi pieces between them converges exponentially (with a single
+corner, the spare piece halves the first one).
 
 The remaining integral over tau has (tau - tau*)^{3/2} singularities where a kink enters [0, pi] at phi = 0 or
 pi. Those alpha are also closed form: (90 deg -+ theta_o)/3, (90 deg - theta_o)/2, 90 deg - theta_o,
 45 deg, theta_o, and the upper end (90 deg + theta_o)/2, beyond which every reflected direction is below the
-horizon (the last three kinks only exist for theta_o > 45 deg). The tau axis is split there (slots that a
-geometry does not use split the Beckmann tail instead), truncated where e^{-tau} is negligible, and each piece
-is integrated with Gauss--Legendre after tau = a + (b - a)(1 - cos(pi t))/2, which makes the 3/2-power end
-singularities smooth.
+horizon (the kinks at 90 deg - theta_o, 45 deg and theta_o only exist for theta_o > 45 deg). The tau axis is
+split there, truncated at TAU_CUT where e^{-tau} is negligible, and the widest remaining gaps (in
+log(tau) + tau/k: near grazing the integrand varies on the scale of the small critical tau) are split further,
+using the slots of the critical points a geometry lacks plus ``n_fill`` more. Each piece [a, b] is integrated
+with Gauss--Legendre in t after tau = a (b/a)^s (a > 0; tau = b s on the first piece),
+s = (1 - cos(pi t))/2, which makes the half-integer-power end singularities smooth.
+
+Accuracy and cost of the settings: ``benchmarks/bench_rho_dt.py`` and BENCHMARKS.md ("rho_dt").
 """
 
 from __future__ import annotations
@@ -45,12 +50,14 @@ __all__ = ["rho_dt", "rho_dt_hemispherical_average"]
 
 # Default quadrature orders: Gauss--Legendre nodes per tau piece and per phi piece. The fastest setting that meets
 # |error| <= 1e-8 over theta in [0, 89.5] deg, m in [0.01, 1], eta in [1.05, 3] (BENCHMARKS.md, "rho_dt").
-N_TAU = 16
-N_PHI = 10
+N_TAU = 12
+N_PHI = 8
 # e^{-tau} is dropped beyond tau = TAU_CUT: the neglected part of the reflected fraction is below 2 e^{-TAU_CUT}.
 TAU_CUT = 24.0
 # Extra split points above the critical ones (see _tau_breakpoints).
-N_FILL = 3
+N_FILL = 2
+# Weight of tau against log(tau) in the gap measure w = log(tau) + _W_LIN tau of _tau_breakpoints.
+_W_LIN = 0.15
 
 
 @functools.lru_cache(maxsize=None)
@@ -83,7 +90,7 @@ def _phi_of(x, a, b):
 
 
 def _tau_breakpoints(c, s, m, dtype, n_fill: int):
-    """Sorted split points of [0, T] in tau, shape (..., 8 + n_fill): 0, six critical, n_fill fill points, T."""
+    """Sorted split points of [0, T] in tau, shape (..., 8 + n_fill): 0, six critical or fill points, n_fill fill points, T."""
     beta = jnp.arctan2(s, c)
     q = 0.5 * math.pi
     deep = beta > 0.25 * math.pi  # the kinks at 90 deg - theta_o, 45 deg and theta_o exist only beyond 45 deg
@@ -109,23 +116,28 @@ def _tau_breakpoints(c, s, m, dtype, n_fill: int):
         tau = t * t / m2
         pts.append(jnp.where(active & (tau < top), tau, top))
     zero = jnp.zeros_like(top)[..., None]
-    pts = jnp.sort(jnp.concatenate([zero, jnp.stack(pts, axis=-1), top[..., None]], axis=-1), axis=-1)
-    # n_fill more points split the widest gaps, measured in w = log(tau) + tau: geometric where the integrand
-    # varies on the scale of the (small) critical tau themselves, linear where e^{-tau} varies. The first piece
-    # [0, tau_1] counts as a gap of max(1, tau_1) in w.
-    for _ in range(n_fill):
+    tops = jnp.broadcast_to(top[..., None], top.shape + (n_fill + 1,))
+    pts = jnp.sort(jnp.concatenate([zero, jnp.stack(pts, axis=-1), tops], axis=-1), axis=-1)
+    # The slots of critical points that this geometry does not have (sorted to the top end as copies of T)
+    # and n_fill more points split the widest gaps, one at a time, measured in w = log(tau) + _W_LIN tau:
+    # geometric where the integrand varies on the scale of the (small) critical tau themselves, linear where
+    # e^{-tau} varies. The first piece [0, tau_1] counts as a gap of max(1, tau_1) in w.
+    k = pts.shape[-1]
+    for _ in range(6 + n_fill):
+        spare = pts[..., k - 2] >= top  # a copy of T is free to be moved
         pos = jnp.maximum(pts, jnp.finfo(dtype).tiny)
-        w = jnp.log(pos) + pos
+        w = jnp.log(pos) + _W_LIN * pos
         w = w.at[..., 0].set(w[..., 1] - jnp.maximum(1.0, pts[..., 1]))
         gaps = w[..., 1:] - w[..., :-1]
         j = jnp.argmax(gaps, axis=-1)[..., None]
         w_mid = 0.5 * (jnp.take_along_axis(w, j, -1) + jnp.take_along_axis(w, j + 1, -1))[..., 0]
-        y = jnp.where(w_mid < 1.0, w_mid - 0.5, jnp.log(jnp.maximum(w_mid, 1.0)))
-        for _ in range(8):  # Newton on y + e^y = w (y = log tau): convex, converges monotonically
-            ey = jnp.exp(y)
+        y = jnp.where(w_mid < 1.0, w_mid - 0.5, jnp.log(jnp.maximum(w_mid / _W_LIN, 1.0)))
+        for _ in range(8):  # Newton on y + k e^y = w (y = log tau): convex, converges monotonically
+            ey = _W_LIN * jnp.exp(y)
             y = y - (y + ey - w_mid) / (1.0 + ey)
         new = jnp.clip(jnp.exp(y), 0.0, top)
-        pts = jnp.sort(jnp.concatenate([pts, new[..., None]], axis=-1), axis=-1)
+        pts = pts.at[..., k - 2].set(jnp.where(spare, new, pts[..., k - 2]))
+        pts = jnp.sort(pts, axis=-1)
     return pts
 
 
@@ -172,9 +184,11 @@ def _reflected_fraction(cos_o, m, eta, n_tau: int, n_phi: int, n_fill: int):
     low_slope = ch2 > 0.5
     x13 = 2.0 * ch * ce / jnp.where(low_slope, 4.0 * ch2 - 1.0, 1.0)
     x_lo = jnp.where(low_slope, x13, ce / ch)
-    x_hi = jnp.where(low_slope, 2.0 * ce * ch, ce / ch)
     x_cut = ce / (2.0 * ch)
-    phi_edges = [jnp.zeros_like(a), _phi_of(x_hi, a, b), _phi_of(x_lo, a, b), _phi_of(x_cut, a, b)]
+    phi_lo = _phi_of(x_lo, a, b)
+    # With a single corner (cos^2 alpha <= 1/2) the spare piece halves [0, phi_lo] instead.
+    phi_hi = jnp.where(low_slope, _phi_of(2.0 * ce * ch, a, b), 0.5 * phi_lo)
+    phi_edges = [jnp.zeros_like(a), phi_hi, phi_lo, _phi_of(x_cut, a, b)]
     sp, wp = _gauss_legendre01(n_phi)
     sp = jnp.asarray(sp, dtype)
     wp = jnp.asarray(wp, dtype)

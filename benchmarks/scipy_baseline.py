@@ -1,0 +1,242 @@
+"""The SciPy baseline of the fit: the same model written in NumPy, fitted with scipy.optimize.least_squares
+('trf', finite-difference Jacobian), i.e. what a user would otherwise write (issue 4, section 6).
+
+Same data, same parametrisation (alpha' per wavelength through a logistic, log sigma_s' on the same cubic
+B-spline in log lambda, the same scalar reparametrisations), same start (the fitter's data-driven start), so the
+two final costs can be compared (they must agree to 1e-8 relative) and the wall times side by side.
+
+    python -m benchmarks.scipy_baseline [--smoke] [--repeats N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import statistics
+import sys
+import time
+
+import numpy as np
+
+
+# --- the forward model in NumPy (MODEL.md Eqs. 3-8, the dipole's disk integral) -----------------------------
+
+
+def fresnel(c, eta):
+    """Eq. (7), corrected g = sqrt(eta^2 + c^2 - 1), c in [0, 1], F = 1 under total internal reflection."""
+    c, eta = np.broadcast_arrays(np.asarray(c, float), np.asarray(eta, float))
+    em1 = (eta - 1.0) * (eta + 1.0)
+    g2 = em1 + c * c
+    ok = g2 > 0
+    g = np.sqrt(np.where(ok, g2, 1.0))
+    gpc = g + c
+    gmc = em1 / gpc
+    a = gmc / gpc
+    b = (c * gpc - 1.0) / (c * gmc + 1.0)
+    return np.where(ok, 0.5 * a * a * (1.0 + b * b), 1.0)
+
+
+_LAG_T, _LAG_W = np.polynomial.laguerre.laggauss(48)
+_LEG_X, _LEG_W = np.polynomial.legendre.leggauss(48)
+_PHI = 0.5 * math.pi * (_LEG_X + 1.0)
+_WPHI = 0.5 * math.pi * _LEG_W
+
+
+def rho_dt(cos_o, m, eta):
+    """Eq. (3) for the unit-normalised Beckmann distribution, by the same Gauss-Laguerre x Gauss-Legendre rule
+    in slope space as the package (48 x 48 nodes). m, eta: arrays broadcast together."""
+    m = np.asarray(m, float)[..., None, None]
+    eta = np.asarray(eta, float)[..., None, None]
+    c = float(cos_o)
+    s = math.sqrt(max((1 - c) * (1 + c), 0.0))
+    tau = _LAG_T[:, None]
+    cos_h = 1.0 / np.sqrt(1.0 + m * m * tau)
+    sin_h = m * np.sqrt(tau) * cos_h
+    o_h = s * sin_h * np.cos(_PHI)[None, :] + c * cos_h
+    cos_i = 2.0 * o_h * cos_h - c
+    g = np.maximum(np.minimum(np.minimum(o_h / (c * cos_h), 2.0), 2.0 * cos_i / c), 0.0)
+    g = np.where(o_h > 0, g, 0.0)
+    f = fresnel(np.clip(o_h, 0.0, 1.0), eta)
+    inner = np.sum(f * g * _WPHI[None, :], axis=-1)
+    return 1.0 - np.sum(inner * _LAG_W, axis=-1) / math.pi
+
+
+def torrance_sparrow_rf(wi, wo, m, eta):
+    """pi f_r, Eqs. (5)-(8): reflectance factor of the specular lobe."""
+    h = wi + wo
+    h = h / np.linalg.norm(h)
+    nh, oh, ci, co = h[2], float(wo @ h), wi[2], wo[2]
+    tan2 = (1 - nh * nh) / (nh * nh)
+    d = np.exp(-tan2 / (m * m)) / (math.pi * m * m * nh**4)
+    g = min(1.0, 2 * nh * co / oh, 2 * nh * ci / oh)
+    return math.pi * d * g * fresnel(oh, eta) / (4 * ci * co)
+
+
+def dipole_disk(a, sigma_a, sigma_s, eta):
+    """(alpha'/2) sum_z [e^{-s z} - z e^{-s d}/d], d = sqrt(a^2 + z^2), in the package's cancellation-free form."""
+    sigma_t = sigma_a + sigma_s
+    alpha = sigma_s / sigma_t
+    s_tr = np.sqrt(3 * sigma_a * sigma_t)
+    fdr = -1.440 / eta**2 + 0.710 / eta + 0.668 + 0.0636 * eta
+    A = (1 + fdr) / (1 - fdr)
+    zr = 1 / sigma_t
+    zv = zr * (1 + 4 * A / 3)
+    out = 0.0
+    for z in (zr, zv):
+        d = np.sqrt(a * a + z * z)
+        dmz = a * a / (d + z)
+        e = np.exp(-s_tr * z)
+        out = out + e * dmz / d - (z / d) * e * np.expm1(-s_tr * dmz)
+    return 0.5 * alpha * out
+
+
+def _sigmoid(u):
+    return 0.5 * (1.0 + np.tanh(0.5 * u))
+
+
+class NumpyModel:
+    """Residuals of the default parametrisation (grid alpha', B-spline sigma_s', scalar eta, no scales)."""
+
+    def __init__(self, problem):
+        p = problem.param
+        m = p.model
+        if m.eta_model != "scalar" or p.n_scales or m.spectral_basis != "grid":
+            raise SystemExit("the baseline implements the default parametrisation only")
+        self.p, self.m, self.prob = p, m, problem
+        self.y, self.w = problem.y, problem.weight
+        self.d = problem.d_um
+        self.geoms = [mm.geometry for mm in problem.measurements]
+        if any(g.kind != "bidirectional" for g in self.geoms):
+            raise SystemExit("the baseline implements bidirectional geometries only")
+
+    def _scalar(self, theta, name):
+        m = self.m
+        if name in m.fixed:
+            return m.fixed[name]
+        u = theta[self.p.slices[name]][0]
+        if name == "m_ref":
+            lo, hi = math.log(m.m_ref_bounds.lo), math.log(m.m_ref_bounds.hi)
+            return math.exp(lo + (hi - lo) * _sigmoid(u))
+        b = getattr(m, f"{name}_bounds")
+        return b.lo + (b.hi - b.lo) * _sigmoid(u)
+
+    def predict(self, theta):
+        p, m = self.p, self.m
+        a = theta[p.slices["logit_albedo"]]
+        s = theta[p.slices["log_sigma_s"]]
+        if p.basis_s is not None:
+            s = p.basis_s @ s
+        b = m.sigma_s_bounds_per_mm
+        lo, hi = math.log(b.lo), math.log(b.hi)
+        sigma_s = np.exp(lo + (hi - lo) * _sigmoid(s))
+        sigma_a = sigma_s * np.exp(-a)
+        eta = self._scalar(theta, "eta")
+        m_ref = self._scalar(theta, "m_ref")
+        beta = self._scalar(theta, "beta")
+        law = m.grain_law
+        k = 1.0 if law == "paper" else (self._scalar(theta, "k") if law == "power" else 0.0)
+        gamma = self._scalar(theta, "gamma") if law == "scattering" else 0.0
+        out = np.empty_like(self.y)
+        for j, (d, g) in enumerate(zip(self.d, self.geoms)):
+            rough = m_ref * (d / p.d_ref_um) ** beta
+            wi, wo = g.directions()
+            ss = sigma_s * (p.d_ref_um / d) ** gamma
+            dark = (p.d_ref_um / d) ** k
+            if g.wide:
+                diffuse = _total(sigma_a, ss, eta)
+            else:
+                diffuse = dipole_disk(g.spot_radius_mm, sigma_a, ss, eta)
+            t = rho_dt(wi[2], rough, eta) * rho_dt(wo[2], rough, eta)
+            out[j] = torrance_sparrow_rf(wi, wo, rough, eta) + dark * t * diffuse
+        return out
+
+    def residuals(self, theta):
+        return ((self.predict(theta) - self.y) * self.w).ravel()
+
+
+def _total(sigma_a, sigma_s, eta):
+    sigma_t = sigma_a + sigma_s
+    alpha = sigma_s / sigma_t
+    s_tr = np.sqrt(3 * sigma_a * sigma_t)
+    fdr = -1.440 / eta**2 + 0.710 / eta + 0.668 + 0.0636 * eta
+    A = (1 + fdr) / (1 - fdr)
+    zr = 1 / sigma_t
+    zv = zr * (1 + 4 * A / 3)
+    return 0.5 * alpha * (np.exp(-s_tr * zr) + np.exp(-s_tr * zv))
+
+
+def _problem(smoke: bool):
+    import warnings
+
+    from naraehon_fit._config import load_config
+    from naraehon_fit._fit import prepare
+
+    cfg = load_config("configs/gunjo.yaml")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ms = cfg.load_measurements()
+    fit = cfg.fit
+    if smoke:
+        ms = ms[::3]
+        fit = fit.model_copy(update={"wavelength_nm": fit.wavelength_nm.model_copy(update={"step": 50.0})})
+    return cfg, ms, fit, prepare(ms, cfg.model, fit)
+
+
+def run(smoke: bool = False, repeats: int = 5) -> dict:
+    import jax
+    import jax.numpy as jnp
+    from scipy.optimize import least_squares
+
+    from naraehon_fit._fit import _start_theta_traced, fit_pigment
+
+    cfg, ms, fit, prob = _problem(smoke)
+    theta0 = np.asarray(jax.jit(lambda y: _start_theta_traced(prob, fit, y))(jnp.asarray(prob.y)))
+    model = NumpyModel(prob)
+    # the same model: the NumPy residuals agree with the package's at the start
+    r_np = model.residuals(theta0)
+    r_jax = np.asarray(prob.residuals(jnp.asarray(theta0)))
+    model_agreement = float(np.max(np.abs(r_np - r_jax)) / max(np.max(np.abs(r_jax)), 1e-300))
+
+    jax_times, jax_cost = [], None
+    for _ in range(1 if smoke else repeats):
+        t = time.perf_counter()
+        res = fit_pigment(ms, cfg.model, fit)  # a fresh jit each time: compilation included
+        jax_times.append(time.perf_counter() - t)
+        jax_cost = res.cost
+    scipy_times, scipy_cost, nfev = [], None, None
+    for _ in range(1 if smoke else max(1, repeats // 2)):
+        t = time.perf_counter()
+        sol = least_squares(model.residuals, theta0, method="trf", jac="2-point", xtol=1e-12, ftol=1e-12,
+                            gtol=1e-12, max_nfev=200000)
+        scipy_times.append(time.perf_counter() - t)
+        scipy_cost, nfev = float(sol.cost), int(sol.nfev)
+    rel = abs(scipy_cost - jax_cost) / jax_cost
+    out = {
+        "smoke": smoke,
+        "n_parameters": prob.param.size,
+        "n_data": prob.n_data,
+        "numpy_vs_jax_residuals_rel": model_agreement,
+        "jax_fit_s": {"median": statistics.median(jax_times), "min": min(jax_times), "max": max(jax_times),
+                      "runs": len(jax_times)},
+        "scipy_fit_s": {"median": statistics.median(scipy_times), "min": min(scipy_times),
+                        "max": max(scipy_times), "runs": len(scipy_times), "nfev": nfev},
+        "jax_cost": jax_cost,
+        "scipy_cost": scipy_cost,
+        "final_cost_rel_diff": rel,
+        "speedup": statistics.median(scipy_times) / statistics.median(jax_times),
+    }
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--smoke", action="store_true", help="tiny problem, one run each")
+    ap.add_argument("--repeats", type=int, default=5)
+    args = ap.parse_args(argv)
+    print(json.dumps(run(args.smoke, args.repeats), indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

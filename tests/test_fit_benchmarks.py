@@ -1,0 +1,24 @@
+"""The fit benchmarks run (smoke mode, tiny sizes): they must produce their numbers, and the SciPy baseline
+must reach the same final cost as the package's fit on the same model and data."""
+
+from __future__ import annotations
+
+import pytest
+
+
+def test_scipy_baseline_smoke():
+    pytest.importorskip("scipy")
+    from benchmarks import scipy_baseline
+
+    out = scipy_baseline.run(smoke=True)
+    # the NumPy model is the same model (an independent implementation of the same equations)
+    assert out["numpy_vs_jax_residuals_rel"] < 1e-10
+    assert out["final_cost_rel_diff"] < 1e-6
+    assert out["speedup"] > 0
+
+
+def test_bench_fit_smoke():
+    from benchmarks import bench_fit
+
+    out = bench_fit.run(smoke=True)
+    assert out["cold_s"]["median"] > 0 and out["warm_s"]["median"] > 0 and out["floor_import_jax_s"]["median"] > 0
