@@ -120,8 +120,15 @@ def main(argv=None) -> int:
     nw = [int(x) for x in a.wavelengths.split(",")]
     print(f"Load average {load()} at the start. SYNTHETIC noise-free data, law 'paper', {a.runs} warm runs and "
           f"{cold_runs} cold runs per point.")
-    rows_n = [one_point(n, a.fixed_wavelengths, a.runs, cold_runs) for n in ns]
-    rows_w = [one_point(a.fixed_spectra, w, a.runs, cold_runs) for w in nw]
+    done: dict[tuple[int, int], dict] = {}  # the point the two sweeps share is measured once
+
+    def point(n, w):
+        if (n, w) not in done:
+            done[(n, w)] = one_point(n, w, a.runs, cold_runs)
+        return done[(n, w)]
+
+    rows_n = [point(n, a.fixed_wavelengths) for n in ns]
+    rows_w = [point(a.fixed_spectra, w) for w in nw]
     print()
     print(f"**Number of spectra** ({a.fixed_wavelengths} wavelengths):")
     print()

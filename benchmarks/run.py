@@ -228,7 +228,10 @@ def section_body(o: Outcome, commit_id: str) -> str:
         parts.append(body)
     if o.rc != 0:
         tail = "\n".join(o.stderr.strip().splitlines()[-15:])
-        parts.append(f"**The module ended with {status}.** Last lines of its standard error:\n\n```\n{tail}\n```")
+        msg = f"**The module ended with {status}.**"
+        if o.module.name == "stress" and o.rc == 1:
+            msg += " (The stress test exits 1 when it finds non-finite values or gradients, or a fit without a clear status.)"
+        parts.append(msg + (f" Last lines of its standard error:\n\n```\n{tail}\n```" if tail else ""))
     return "\n\n".join(parts)
 
 

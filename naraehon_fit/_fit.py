@@ -637,7 +637,8 @@ def _residual_function(problem: FitProblem):
     param = problem.param
     n_wl = problem.wavelength_nm.size
     sa, st = param.slices["logit_albedo"], param.slices["log_sigma_s"]
-    rest = np.r_[0 : min(sa.start, st.start), max(sa.stop, st.stop) : param.size].astype(int)
+    assert sa.start == 0 and st.start == sa.stop, "theta layout: spectral blocks first"
+    rest = np.arange(st.stop, param.size)
 
     def jacobian(theta, y, w):
         """The Jacobian with its structure used: the spectrum at lambda depends on the spectral values at lambda
@@ -660,16 +661,13 @@ def _residual_function(problem: FitProblem):
             ja = ja @ jnp.asarray(param.basis, theta.dtype)
         if param.basis_s is not None:
             jt = jt @ jnp.asarray(param.basis_s, theta.dtype)
-        blocks = [None] * 3
-        order = sorted([(sa.start, ja), (st.start, jt)], key=lambda x: x[0])
-        cols = [order[0][1], order[1][1]]
+        cols = [ja, jt]  # theta is laid out [logit_albedo, log_sigma_s, scalars..., scales...]
         if rest.size:
             def pred_rest(u):
                 th = theta.at[jnp.asarray(rest)].set(u)
                 return (problem.predict_all(th, spec) * wflat).ravel()
 
             cols.append(jax.jacfwd(pred_rest)(theta[jnp.asarray(rest)]))
-        del blocks
         return jnp.concatenate(cols, axis=1)
 
     @residuals.defjvp

@@ -944,6 +944,8 @@ def write_corner(res: PosteriorResult, path: str | os.PathLike, n_wavelengths: i
         cols.append(np.log10(q["sigma_t"][:, i]))
         labels.append(f"log10 sigma_t'({wl[i]:g} nm)")
     data = np.stack(cols, axis=1)
+    keep = np.ptp(data, axis=0) > 1e-12 * np.maximum(np.abs(data).max(axis=0), 1e-300)  # corner needs a range
+    data, labels = data[:, keep], [lab for lab, k in zip(labels, keep) if k]
     fig = corner.corner(data, labels=labels, quantiles=[0.16, 0.5, 0.84], show_titles=True, title_fmt=".3g",
                         label_kwargs={"fontsize": 8}, title_kwargs={"fontsize": 7})
     fig.suptitle(f"posterior ({res.chain.sampler}, {'converged' if res.converged else 'NOT CONVERGED'})", y=1.0)

@@ -26,7 +26,7 @@ def test_bench_forward_smoke(capsys):
     diff = float(re.search(r"largest relative difference ([0-9.e+-]+)\)", out).group(1))
     assert diff < 1e-13
     # float32 within 1e-4 relative of float64 on these ordinary inputs (issue 2 §4).
-    f32 = [float(x) for x in re.findall(r"\| float32 \| [^|]+\| [^|]+\| [^|]+\| ([0-9.e+-]+) \|", out)]
+    f32 = [float(x) for x in re.findall(r"\| float32 \| [^|]+\| [^|]+\| [^|]+\| ([0-9][0-9.e+-]*) \|", out)]
     assert f32 and max(f32) < 1e-4, f32
 
 

@@ -300,19 +300,23 @@ def _kappa(eta):
     return 1.0 + (4.0 / 3.0) * _boundary_a(eta)
 
 
-def _polish_small_albedo(alpha, total, kappa):
-    """One Newton step in alpha' itself where alpha' < 1/2: 1 - u^2/3 cancels as u -> sqrt 3 (alpha' -> 0),
-    whereas R ~ alpha' there, so a step on R(alpha') restores the relative precision of a small alpha'."""
+def _polish_small_albedo(alpha, total, kappa, steps: int = 5):
+    """Newton steps in alpha' itself where alpha' < 1/2: 1 - u^2/3 cancels as u -> sqrt 3 (alpha' -> 0),
+    whereas R ~ alpha' there, so steps on R(alpha') restore the relative precision of a small alpha'. The start
+    is off by ~eps in absolute terms, so one (quadratic) step leaves ~eps^2, which is still large next to an
+    alpha' far below eps (float32, total ~ 1e-16): a few steps make it exact in relative terms."""
     small = alpha < 0.5
     a = jnp.where(small, alpha, 0.25)
-    u = jnp.sqrt(3.0 * (1.0 - a))
-    e1 = jnp.exp(-u)
-    e2 = jnp.exp(-kappa * u)
-    h = 0.5 * (e1 + kappa * e2) * 1.5 / u  # du/dalpha' = -3/(2u)
-    dr = 0.5 * (e1 + e2) + a * h
-    # a - (R(a) - total)/R'(a) with R = a (e1 + e2)/2, rearranged to (total + a^2 h)/R': the same Newton step
-    # without the cancellation between a and its correction (which cost float32 all digits at total ~ 1e-16).
-    return jnp.where(small, (total + a * a * h) / dr, alpha)
+    for _ in range(steps):
+        u = jnp.sqrt(3.0 * (1.0 - a))
+        e1 = jnp.exp(-u)
+        e2 = jnp.exp(-kappa * u)
+        h = 0.5 * (e1 + kappa * e2) * 1.5 / u  # du/dalpha' = -3/(2u)
+        dr = 0.5 * (e1 + e2) + a * h
+        # a - (R(a) - total)/R'(a) with R = a (e1 + e2)/2, rearranged to (total + a^2 h)/R': the same Newton
+        # step without the cancellation between a and its correction.
+        a = (total + a * a * h) / dr
+    return jnp.where(small, a, alpha)
 
 
 @jax.custom_jvp

@@ -58,6 +58,8 @@ TAU_CUT = 24.0
 N_FILL = 2
 # Weight of tau against log(tau) in the gap measure w = log(tau) + _W_LIN tau of _tau_breakpoints.
 _W_LIN = 0.15
+# Below this tau the gap measure does not resolve (no critical tau is that small for theta <= 89.5 deg).
+_TAU_FLOOR = 1e-8
 
 
 @functools.lru_cache(maxsize=None)
@@ -108,7 +110,7 @@ def _tau_breakpoints(c, s, m, dtype, n_fill: int):
     ]
     m2 = m * m
     # Upper end: tan((90 + theta_o)/2) = (1 + s)/c, infinite at grazing.
-    t_end = jnp.where(cpos, (1.0 + s) / cs, jnp.inf)
+    t_end = (1.0 + s) / cs
     tau_end = jnp.where(cpos, t_end * t_end / m2, jnp.inf)
     top = jnp.minimum(tau_end, jnp.asarray(TAU_CUT, dtype))
     pts = []
@@ -125,7 +127,7 @@ def _tau_breakpoints(c, s, m, dtype, n_fill: int):
     k = pts.shape[-1]
     for _ in range(6 + n_fill):
         spare = pts[..., k - 2] >= top  # a copy of T is free to be moved
-        pos = jnp.maximum(pts, jnp.finfo(dtype).tiny)
+        pos = jnp.maximum(pts, _TAU_FLOOR)  # critical points at tau ~ 0 (grazing) leave no gap to fill
         w = jnp.log(pos) + _W_LIN * pos
         w = w.at[..., 0].set(w[..., 1] - jnp.maximum(1.0, pts[..., 1]))
         gaps = w[..., 1:] - w[..., :-1]
@@ -177,8 +179,9 @@ def _reflected_fraction(cos_o, m, eta, n_tau: int, n_phi: int, n_fill: int):
     sh = me * _safe_sqrt(tau_e) * ch
     a = se * sh
     b = ce * ch
-    cpos = ce > 0
-    cs = jnp.where(cpos, ce, jnp.asarray(1e-30, dtype))
+    # Below cos(theta_o) = 1e-9 (theta_o within 6e-8 deg of grazing) the two ratios are formed with 1e-9: their
+    # min with 2 is then already 2, its grazing limit, and neither they nor their gradients overflow.
+    cs = jnp.maximum(ce, jnp.asarray(1e-9, dtype))
     # Kinks in x = o.h (module docstring); the corners collapse onto one point when cos^2 alpha <= 1/2.
     ch2 = ch * ch
     low_slope = ch2 > 0.5

@@ -1,0 +1,157 @@
+"""The analysis notebooks (notebooks/0*.ipynb): stripped of outputs in git, in step with their generator, and
+each one runs from a clean kernel (nbclient) in a temporary working folder, so that nothing is written into the
+repository.
+
+The kernel gets MPLBACKEND=Agg, NARAEHON_REPO (this checkout), NARAEHON_DATA (the shared real data, as in
+conftest.py) and NARAEHON_NOTEBOOK_OUT (a temporary folder). JAX's persistent compilation cache is the one
+``fit-pigment`` uses (``$NARAEHON_FIT_CACHE_DIR``, default ``~/.cache/naraehon_fit/jax``; ``off`` disables it).
+Each cell has a timeout of ``$NARAEHON_NOTEBOOK_TIMEOUT_S`` seconds (default 180, the issue's budget for all
+three notebooks: a single cell beyond it is a failure whatever the machine's load).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from conftest import REPO, SHARED
+
+NB_DIR = REPO / "notebooks"
+NAMES = ("01_spectra.ipynb", "02_fit_and_posterior.ipynb", "03_grain_mapping_and_export.ipynb")
+
+nbformat = pytest.importorskip("nbformat", reason="the 'notebooks' extra is not installed (pip install -e '.[notebooks]')")
+
+
+def _generator():
+    sys.path.insert(0, str(NB_DIR))
+    try:
+        import make_notebooks
+    finally:
+        sys.path.remove(str(NB_DIR))
+    return make_notebooks
+
+
+def _unstripped(nb) -> list[str]:
+    """Cells that carry outputs or an execution count, and notebook-level output metadata."""
+    bad = []
+    for i, cell in enumerate(nb.cells):
+        if cell.cell_type != "code":
+            continue
+        if cell.get("outputs"):
+            bad.append(f"cell {i}: {len(cell.outputs)} output(s)")
+        if cell.get("execution_count") is not None:
+            bad.append(f"cell {i}: execution_count {cell.execution_count}")
+        if cell.get("metadata", {}).get("execution"):
+            bad.append(f"cell {i}: execution timing metadata")
+    if "widgets" in nb.metadata:
+        bad.append("notebook metadata: widget state")
+    return bad
+
+
+def test_the_three_notebooks_exist():
+    assert sorted(p.name for p in NB_DIR.glob("*.ipynb")) == sorted(NAMES)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_outputs_are_stripped(name):
+    """The file on disk, and the version committed to git where the file is tracked, hold no outputs."""
+    nb = nbformat.read(NB_DIR / name, as_version=4)
+    nbformat.validate(nb)
+    assert _unstripped(nb) == [], f"{name} is not stripped (run python notebooks/make_notebooks.py)"
+    git = shutil.which("git")
+    if git is None or not (REPO / ".git").exists():
+        return
+    rel = f"notebooks/{name}"
+    tracked = subprocess.run([git, "ls-files", "--error-unmatch", rel], cwd=REPO, capture_output=True).returncode == 0
+    if not tracked:
+        return
+    blob = subprocess.run([git, "show", f"HEAD:{rel}"], cwd=REPO, capture_output=True)
+    if blob.returncode != 0:  # tracked (staged) but not yet in HEAD
+        blob = subprocess.run([git, "show", f":{rel}"], cwd=REPO, capture_output=True)
+    assert blob.returncode == 0, blob.stderr.decode()
+    committed = nbformat.reads(blob.stdout.decode("utf-8"), as_version=4)
+    assert _unstripped(committed) == [], f"the version of {name} in git carries outputs"
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_notebook_matches_its_generator(name):
+    """The .ipynb is what notebooks/make_notebooks.py writes (edit the generator, not the notebook)."""
+    gen = _generator()
+    assert (NB_DIR / name).read_text(encoding="utf-8") == gen.render(name), (
+        f"{name} differs from notebooks/make_notebooks.py: run python notebooks/make_notebooks.py"
+    )
+
+
+def _jax_cache_dir() -> str | None:
+    d = os.environ.get("NARAEHON_FIT_CACHE_DIR")
+    if d is not None and d.strip().lower() in ("", "off", "none", "0"):
+        return None
+    if d is None:
+        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+        d = os.path.join(base, "naraehon_fit", "jax")
+    return d
+
+
+def _errors(nb) -> list[str]:
+    out = []
+    for i, cell in enumerate(nb.cells):
+        for o in cell.get("outputs", []):
+            if o.get("output_type") == "error":
+                out.append(f"cell {i}: {o.get('ename')}: {o.get('evalue')}")
+    return out
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", NAMES)
+def test_notebook_runs_from_a_clean_kernel(name, tmp_path, monkeypatch):
+    nbclient = pytest.importorskip("nbclient")
+    pytest.importorskip("ipykernel")
+    work = tmp_path / "work"
+    out = tmp_path / "out"
+    work.mkdir()
+    monkeypatch.setenv("MPLBACKEND", "Agg")
+    monkeypatch.setenv("NARAEHON_REPO", str(REPO))
+    monkeypatch.setenv("NARAEHON_DATA", str(SHARED / "data"))
+    monkeypatch.setenv("NARAEHON_NOTEBOOK_OUT", str(out))
+    monkeypatch.setenv("PYTHONDONTWRITEBYTECODE", "1")
+    cache = _jax_cache_dir()
+    if cache is not None:
+        os.makedirs(cache, exist_ok=True)
+        monkeypatch.setenv("JAX_COMPILATION_CACHE_DIR", cache)
+        monkeypatch.setenv("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
+        monkeypatch.setenv("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "0")
+    before = subprocess.run(["git", "status", "--porcelain", "--untracked-files=all"], cwd=REPO,
+                            capture_output=True, text=True) if shutil.which("git") else None
+    nb = nbformat.read(NB_DIR / name, as_version=4)
+    timeout = int(os.environ.get("NARAEHON_NOTEBOOK_TIMEOUT_S", "180"))
+    client = nbclient.NotebookClient(nb, timeout=timeout, kernel_name="python3",
+                                     resources={"metadata": {"path": str(work)}})
+    try:
+        client.execute()
+    except nbclient.exceptions.CellExecutionError as e:
+        pytest.fail(f"{name} failed:\n{str(e)[-4000:]}")
+    assert _errors(nb) == []
+    # every code cell ran, in order
+    counts = [c.execution_count for c in nb.cells if c.cell_type == "code"]
+    assert counts == list(range(1, len(counts) + 1))
+    # nothing was written into the working folder or the repository; the outputs went to NARAEHON_NOTEBOOK_OUT
+    assert list(work.iterdir()) == []
+    if before is not None and before.returncode == 0:
+        after = subprocess.run(["git", "status", "--porcelain", "--untracked-files=all"], cwd=REPO,
+                               capture_output=True, text=True)
+        new = sorted(set(after.stdout.splitlines()) - set(before.stdout.splitlines()))
+        new = [line for line in new if "notebooks/" in line or "/out/" in line or line.endswith("/out")]
+        assert new == [], f"the notebook wrote into the repository: {new}"
+    # the notebook's own products, where it makes any
+    if name.startswith("02"):
+        assert (out / "corner.png").stat().st_size > 0
+    if name.startswith("03"):
+        lib = json.loads((out / "export" / "library.json").read_text())
+        assert lib["schema"] == "naraehon_fit.library"
+        assert (out / "export" / "swatches.exr").stat().st_size > 0
