@@ -4,8 +4,9 @@ Run ``.venv/bin/python -m benchmarks.bench_rho_dt`` (``--smoke`` for a tiny run 
 Points: theta uniform in [0, 89.5] deg, m log-uniform in [0.01, 1], eta uniform in [1.05, 3] (seeded).
 Timing: ``jax.jit`` compiled before timing; median and min-max of ``--runs`` calls on the whole batch.
 Errors (float64): against the independent half-vector reference of ``benchmarks.rho_dt_reference`` on a random
-subset of ``--n-ref`` points plus ``--n-grazing`` grazing-angle points and the 40 corners of the domain, and against the library at a much higher setting on the
-whole batch. float32: largest difference from the float64 result of the same setting, relative to it.
+subset of ``--n-ref`` points plus ``--n-grazing`` grazing-angle points and the 40 corners of the domain, and
+against the library at a much higher setting on the whole batch. float32: largest difference from the float64
+result of the same setting, relative to it.
 """
 
 from __future__ import annotations
@@ -96,7 +97,8 @@ def run(n_points: int, n_ref: int, n_grazing: int, runs: int, settings, high=HIG
             row[name] = (med / n_points * 1e6, lo / n_points * 1e6, hi / n_points * 1e6)
             out = np.asarray(f(*args))
             if name == "f64":
-                row["err_ref"] = float(np.max(np.abs(np.asarray(f(*(jnp.asarray(x) for x in (r_mu, r_m, r_eta)))) - ref)))
+                at_ref = np.asarray(f(*(jnp.asarray(x) for x in (r_mu, r_m, r_eta))))
+                row["err_ref"] = float(np.max(np.abs(at_ref - ref)))
                 row["err_high"] = float(np.max(np.abs(out - high_val)))
                 f64 = out
             else:

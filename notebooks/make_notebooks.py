@@ -169,7 +169,7 @@ print(f"{'series':32s} {'finer brighter':>15s} {'Y (fine -> coarse)':>26s} {'pea
 for name, (d, Y, peak) in trend.items():
     mono = bool(np.all(np.diff(Y) < 0))
     print(f"{name:32s} {str(mono):>15s} {Y[0]:12.3f} -> {Y[-1]:.3f}   {peak[0]:12.0f} -> {peak[-1]:.0f}"
-          f"   (range {peak.max() - peak.min():.0f} nm)")'''),
+          f"   (all: {', '.join(f'{p:.0f}' for p in peak)})")'''),
         ("md", r'''
 ### The peak of the synthetic series, without the noise
 
@@ -186,17 +186,18 @@ for m in sorted(clean, key=lambda m: m.grain_size_um):
         ("md", r'''
 ### What the data show
 
-* **Finer is brighter** holds on every series, synthetic and real: the luminance falls monotonically with
-  the grain size (the USGS malachite from ~0.2 for the < 5 µm fines to a few percent for the 250–1200 µm
-  fraction; read the table above for the numbers of this run).
-* **The peak moves**: on the synthetic set it does not, beyond the grid. The noise-free spectra peak at the
-  same wavelength to within 1 nm for every grain: the synthetic truth uses the `scattering` grain law, which
-  scales σ_s′ by one factor at all wavelengths, so under wide illumination the albedo's maximum, and the
-  peak, stay put (see `data/measurements/synthetic/README.md`). Peaks of the noisy files that differ by a grid
-  step or two are noise. The real malachite's peak shifts by a grid step or two across its fractions — compare
-  that with the AVIRIS band spacing (~10 nm) before reading a trend into it. The shift the paper reports
-  (~20 nm for natural gunjo #9 → #14) is not something this model's grain laws can produce; it would need a
-  wavelength-dependent grain law.'''),
+* **Finer is brighter** holds on every series, synthetic and real: the luminance Y falls monotonically with
+  the grain size (the table above; for the USGS malachite Y roughly halves from the < 5 µm fines to the
+  250–1200 µm fraction).
+* **The peak moves**: on the synthetic set it does not. The noise-free spectra of all nine artificial gunjo
+  grains peak at the same wavelength on a 1 nm grid: the synthetic truth uses the `scattering` grain law,
+  which scales σ_s′ by one factor at all wavelengths, so under wide illumination the albedo's maximum, and the
+  peak, stay put (only the finite 0.5 mm spot breaks this, by less than 1 nm; see
+  `data/measurements/synthetic/README.md`). A noisy grain whose peak is one 5 nm step off is noise.
+  The real malachite's peak does move, from ~530 nm for the coarse fractions to ~540 nm for the fines — finer
+  peaks at a longer wavelength, the paper's direction — but by one AVIRIS band (~10 nm apart), which is the
+  resolution of these data, not a measured shift. The ~20 nm shift the paper reports for natural gunjo #9 →
+  #14 is something this model's grain laws cannot produce; it would need a wavelength-dependent grain law.'''),
     ]
 
 
@@ -223,7 +224,8 @@ print(cfg.model.grain_law, "law;", len(measurements), "grains;", fit_options.wav
 the grain law's γ) to the whole series, with Levenberg–Marquardt on residuals weighted by the measurement std.'''),
         ("code", r'''
 result = nf.fit_pigment(measurements, cfg.model, fit_options)
-print(f"converged: {result.converged}; {result.solver['steps']} steps; status: {result.solver['status']}")
+print(f"converged: {result.converged}; {result.solver['steps']} steps; status: {result.solver['status']}; "
+      f"seconds: " + ", ".join(f"{k} {v:.1f}" for k, v in result.timings.items()))
 print(f"chi2 = {2 * result.cost:.1f} for {result.problem.n_data} points and {result.n_params} parameters; "
       f"rank {result.solver['rank']} of {result.n_params}")
 print(f"\n{'parameter':10s} {'value':>12s} {'1 sigma':>12s}  unit")
@@ -278,14 +280,14 @@ and vmapped over walkers). The chain here is capped at a few dozen steps, so it 
 converged**: that is the honest outcome of a chain this short, and the numbers below only illustrate the report.'''),
         ("code", r'''
 post_options = nf.PosteriorOptions.model_validate({
-    "convergence": {"max_steps": 60, "check_every": 20},   # tiny, for the notebook's runtime
-    "prior_draws": 500, "predictive_draws": 50, "seed": 0,
+    "convergence": {"max_steps": 40, "check_every": 20},   # tiny, for the notebook's runtime
+    "prior_draws": 200, "predictive_draws": 20, "seed": 0,
 })
 post = nf.sample_posterior(result, post_options, out_dir=OUT)
 summary = post.to_json()
 print(f"converged: {summary['converged']} ({summary['status']})")
 print(f"{summary['steps']} steps x {summary['chains']} walkers, acceptance {summary['acceptance_fraction']:.2f}, "
-      f"min ESS {summary['min_ess']:.0f}")
+      f"min ESS {summary['min_ess']:.0f}; seconds: " + ", ".join(f"{k} {v:.1f}" for k, v in summary["timings"].items()))
 for name, q in summary["quantities"].items():
     if isinstance(q["median"], (int, float)):
         print(f"  {name:14s} {q['median']:.4g}  68%: [{q['p16']:.4g}, {q['p84']:.4g}] {q['unit']}")'''),
@@ -345,14 +347,15 @@ def _cells_03():
 # 03 — Grain laws on the real malachite series, an unmeasured grain, and an export for renderers
 
 The USGS malachite HS254 series (real measurements; four sieve fractions, their representative sizes assumed
-as `configs/malachite_usgs.yaml` explains). The fits use a 20 nm grid to keep this notebook quick.'''),
+as `configs/malachite_usgs.yaml` explains). The fits use a 30 nm grid (11 wavelengths) to keep this notebook
+quick; the config's own grid is 10 nm.'''),
         ("code", SETUP),
         ("code", r'''
 with warnings.catch_warnings():
     warnings.simplefilter("ignore", nf.InputWarning)  # the AVIRIS overlap and the empty last band, see the config
     cfg = nf.load_config(REPO / "configs" / "malachite_usgs.yaml")
     measurements = cfg.load_measurements()
-fit_options = type(cfg.fit).model_validate({**cfg.fit.model_dump(), "wavelength_nm": {"start": 400, "stop": 700, "step": 20}})
+fit_options = type(cfg.fit).model_validate({**cfg.fit.model_dump(), "wavelength_nm": {"start": 400, "stop": 700, "step": 30}})
 for m in measurements:
     print(f"{m.sample['label']:24s} {m.grain_size_um:6g} µm   ({m.sample.get('grain_size_note', '')})")'''),
         ("md", r'''
@@ -369,11 +372,12 @@ A law that only scales R_d cannot move a spectral peak; `scattering` changes the
 from naraehon_fit._report import delta_e2000  # CIEDE2000 under D65 / CIE 1931 2° (colour-science); not re-exported
 
 laws = nf.compare_laws(measurements, cfg.model, fit_options)
-print(f"{'law':12s} {'cost':>10s} {'BIC':>10s} {'params':>7s} {'median dE2000':>14s} {'max dE2000':>11s}")
+print(f"{'law':12s} {'cost':>10s} {'BIC':>10s} {'params':>7s} {'median dE2000':>14s} {'max dE2000':>11s} {'steps':>6s}")
 for law, r in laws:
     if isinstance(r, nf.FitResult):
         de = delta_e2000(r.wavelength_nm, r.model_spectra, r.problem.y)
-        print(f"{law:12s} {r.cost:10.4g} {r.bic:10.4g} {r.n_params:7d} {np.median(de):14.3f} {np.max(de):11.3f}")
+        print(f"{law:12s} {r.cost:10.4g} {r.bic:10.4g} {r.n_params:7d} {np.median(de):14.3f} {np.max(de):11.3f}"
+              f" {r.solver['steps']:6d}")
     else:
         print(f"{law:12s} failed: {r}")
 best_law, best = next((l, r) for l, r in laws if isinstance(r, nf.FitResult))
@@ -471,7 +475,7 @@ fig.tight_layout()'''),
 * Private modules used above, for want of a public function: `naraehon_fit._report.delta_e2000`,
   `fit_document` / `write_outputs` (writing a `fit.json` from a `FitResult` without the command line) and
   `naraehon_fit._cli.main` (the `fit-pigment` entry point, to export in-process).
-* The fits here use 20 nm grids; `fit-pigment --config configs/malachite_usgs.yaml --compare-laws` fits the
+* The fits here use a 30 nm grid; `fit-pigment --config configs/malachite_usgs.yaml --compare-laws` fits the
   config's 10 nm grid.'''),
     ]
 

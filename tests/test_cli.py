@@ -18,6 +18,8 @@ from naraehon_fit._model import predict_spectrum
 REPO = pathlib.Path(__file__).resolve().parents[1]
 GUNJO = REPO / "configs" / "gunjo.yaml"
 
+pytestmark = pytest.mark.slow  # each runs full fits (compilation included)
+
 
 def _small_config(tmp_path: pathlib.Path, **fit) -> pathlib.Path:
     """gunjo.yaml with four grains and a coarse grid (same synthetic files), written to tmp_path."""

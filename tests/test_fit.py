@@ -54,6 +54,7 @@ def noisy():
     return fit_pigment(ms, ModelOptions(grain_law="scattering"), FitOptions()), truth
 
 
+@pytest.mark.slow
 def test_noise_free_spectra_reproduced(noise_free):
     result, _ = noise_free
     assert result.converged
@@ -61,6 +62,7 @@ def test_noise_free_spectra_reproduced(noise_free):
     assert rel.max() < 1e-6, rel.max()
 
 
+@pytest.mark.slow
 def test_noise_free_parameters_recovered(noise_free):
     result, truth = noise_free
     expect = _truth_quantities(truth)
@@ -75,6 +77,7 @@ def test_noise_free_parameters_recovered(noise_free):
     assert checked == 3 * WL.size + len(SCALARS)
 
 
+@pytest.mark.slow
 def test_noisy_truth_within_three_sigma(noisy):
     result, truth = noisy
     expect = _truth_quantities(truth)
@@ -136,6 +139,7 @@ def test_bspline_partition_of_unity_and_power_law_exact():
     np.testing.assert_allclose(b @ c, target, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_wide_illumination_flags_length_scale():
     """MODEL.md: with illumination much wider than the diffusion length and the paper's law, only alpha' is
     determined: sigma_a and sigma_s' must be reported undetermined, alpha' determined."""
@@ -159,6 +163,7 @@ def test_wide_illumination_flags_length_scale():
     assert any("sigma_a" in u for u in r.undetermined())
 
 
+@pytest.mark.slow
 def test_not_converged_is_a_failure():
     ms, _ = synth.make_series(PIGMENT, noise=True, seed=0)
     with pytest.raises(FitFailed, match="did not converge"):

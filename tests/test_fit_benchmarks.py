@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import pytest
 
+pytestmark = pytest.mark.slow  # each runs full fits (compilation included)
+
 
 def test_scipy_baseline_smoke():
     pytest.importorskip("scipy")

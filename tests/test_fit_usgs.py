@@ -16,6 +16,8 @@ from naraehon_fit._report import delta_e2000
 
 CONFIG = "configs/malachite_usgs.yaml"
 
+pytestmark = pytest.mark.slow  # each runs full fits (compilation included)
+
 
 @pytest.fixture(scope="module")
 def malachite(shared_data):

@@ -106,11 +106,11 @@ def test_stable_values_and_gradients_at_domain_edges(dtype):
     mu[t == 90.0] = 0.0
     mu[t == 0.0] = 1.0
     args = [jnp.asarray(x.ravel(), dtype) for x in (mu, m, e)]
-    val = rho_dt(*args)
+    val = jax.jit(rho_dt)(*args)
     assert val.dtype == dtype
     assert bool(jnp.all(jnp.isfinite(val)))
     assert bool(jnp.all((val >= -1e-6) & (val <= 1 + 1e-6)))
-    grads = jax.grad(lambda c, mm, ee: jnp.sum(rho_dt(c, mm, ee)), argnums=(0, 1, 2))(*args)
+    grads = jax.jit(jax.grad(lambda c, mm, ee: jnp.sum(rho_dt(c, mm, ee)), argnums=(0, 1, 2)))(*args)
     for g in grads:
         assert g.dtype == dtype
         assert bool(jnp.all(jnp.isfinite(g)))
@@ -118,8 +118,9 @@ def test_stable_values_and_gradients_at_domain_edges(dtype):
 
 def test_gradients_match_finite_differences():
     c, m, e = 0.3, 0.4, 1.6  # an interior point (about 72.5 deg)
-    f = lambda x: float(rho_dt(x[0], x[1], x[2]))  # noqa: E731
-    g = jax.grad(lambda c, m, e: rho_dt(c, m, e), argnums=(0, 1, 2))(c, m, e)
+    jf = jax.jit(rho_dt)
+    f = lambda x: float(jf(*(jnp.asarray(v) for v in x)))  # noqa: E731
+    g = jax.jit(jax.grad(rho_dt, argnums=(0, 1, 2)))(c, m, e)
     h = 1e-5
     for k in range(3):
         xp = [c, m, e]
@@ -133,8 +134,9 @@ def test_gradients_match_finite_differences():
 def test_float32_within_1e_4_of_float64():
     theta, m, eta = bench_rho_dt.sample(300, seed=3)
     mu = _mu(theta)
-    r64 = np.asarray(rho_dt(mu, m, eta))
-    r32 = rho_dt(*(jnp.asarray(x, jnp.float32) for x in (mu, m, eta)))
+    jf = jax.jit(rho_dt)
+    r64 = np.asarray(jf(mu, m, eta))
+    r32 = jf(*(jnp.asarray(x, jnp.float32) for x in (mu, m, eta)))
     assert r32.dtype == jnp.float32
     assert np.max(np.abs(np.asarray(r32, np.float64) - r64) / r64) <= 1e-4
 
@@ -144,9 +146,11 @@ def test_broadcasting_jit_and_vmap():
     m = jnp.array([0.05, 0.2, 0.5, 1.0])[None, :]
     eager = rho_dt(mu, m, 1.5)
     assert eager.shape == (3, 4)
-    np.testing.assert_allclose(jax.jit(rho_dt)(mu, m, 1.5), eager, rtol=1e-13)
+    # Compiled and op-by-op evaluation may round differently, and a near-tie in the placement of a split point
+    # may then fall the other way: the two quadratures agree to well within their 1e-8 error.
+    np.testing.assert_allclose(jax.jit(rho_dt)(mu, m, 1.5), eager, rtol=0, atol=1e-9)
     per_m = jax.vmap(lambda mm: rho_dt(mu[:, 0], mm, 1.5), out_axes=1)(m[0])
-    np.testing.assert_allclose(per_m, eager, rtol=1e-13)
+    np.testing.assert_allclose(per_m, eager, rtol=0, atol=1e-9)
 
 
 @pytest.mark.parametrize(

@@ -50,8 +50,8 @@ __all__ = ["rho_dt", "rho_dt_hemispherical_average"]
 
 # Default quadrature orders: Gauss--Legendre nodes per tau piece and per phi piece. The fastest setting that meets
 # |error| <= 1e-8 over theta in [0, 89.5] deg, m in [0.01, 1], eta in [1.05, 3] (BENCHMARKS.md, "rho_dt").
-N_TAU = 12
-N_PHI = 8
+N_TAU = 14
+N_PHI = 10
 # e^{-tau} is dropped beyond tau = TAU_CUT: the neglected part of the reflected fraction is below 2 e^{-TAU_CUT}.
 TAU_CUT = 24.0
 # Extra split points above the critical ones (see _tau_breakpoints).
@@ -92,7 +92,8 @@ def _phi_of(x, a, b):
 
 
 def _tau_breakpoints(c, s, m, dtype, n_fill: int):
-    """Sorted split points of [0, T] in tau, shape (..., 8 + n_fill): 0, six critical or fill points, n_fill fill points, T."""
+    """Sorted split points of [0, T] in tau, shape (..., 8 + n_fill): 0, six critical or fill points, n_fill
+    fill points, T."""
     beta = jnp.arctan2(s, c)
     q = 0.5 * math.pi
     deep = beta > 0.25 * math.pi  # the kinks at 90 deg - theta_o, 45 deg and theta_o exist only beyond 45 deg
