@@ -4,17 +4,17 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test bench stress clean
+.PHONY: demo test bench stress notebooks clean
 
 $(STAMP): pyproject.toml
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "error: $(PYTHON) not found; set PYTHON=/path/to/python3.11" >&2; exit 2; }
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[test]'
+	$(PY) -m pip install --quiet -e '.[test,notebooks]'
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(PY) -m naraehon_fit.demo
+	$(VENV)/bin/fit-pigment --config configs/gunjo.yaml --no-posterior
 
 test: $(STAMP)
 	$(PY) -m pytest -n 2 -q
@@ -24,6 +24,10 @@ bench: $(STAMP)
 
 stress: $(STAMP)
 	$(PY) -m benchmarks.run --only stress $(BENCH_ARGS)
+
+# Opens the analysis notebooks in JupyterLab (from the venv); NB_ARGS e.g. '--no-browser --port 8899'.
+notebooks: $(STAMP)
+	$(VENV)/bin/jupyter lab --notebook-dir=notebooks $(NB_ARGS)
 
 clean:
 	rm -rf $(VENV) out .pytest_cache

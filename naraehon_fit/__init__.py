@@ -35,3 +35,13 @@ from ._fit import (
 from ._predict import FittedModel as FittedModel, load_fit as load_fit, predict as predict
 
 __version__ = "0.1.0"
+
+
+def __getattr__(name):
+    # Submodules with heavy dependencies (jsonschema, colour-science, OpenEXR) load on first use, so that
+    # `import naraehon_fit` stays fast: `naraehon_fit.library.load(...)` works without an explicit import.
+    if name in ("library", "synth"):
+        import importlib
+
+        return importlib.import_module(f"{__name__}.{name}")
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -367,7 +367,11 @@ for m in measurements:
 * `power`: R_d × (d_ref/d)^k, k fitted;
 * `scattering`: σ_s′ ∝ (d_ref/d)^γ, γ fitted, no darkening factor.
 
-A law that only scales R_d cannot move a spectral peak; `scattering` changes the albedo with the size.'''),
+A law that only scales R_d cannot move a spectral peak; `scattering` changes the albedo with the size.
+Look at the roughness exponent β as well: these records were taken at a (assumed) 30°/0° geometry, far from
+the specular direction, where the rough boundary matters little, so the data constrain the roughness law
+weakly. A β at its bound (±3) means the fit pushed the roughness law as far as it may go; the Beckmann m that
+such a fit predicts for coarse grains (`roughness_m` in the export below) is then not a measured quantity.'''),
         ("code", r'''
 from naraehon_fit._report import delta_e2000  # CIEDE2000 under D65 / CIE 1931 2° (colour-science); not re-exported
 
@@ -381,7 +385,12 @@ for law, r in laws:
     else:
         print(f"{law:12s} failed: {r}")
 best_law, best = next((l, r) for l, r in laws if isinstance(r, nf.FitResult))
-print("\nbest:", best_law)'''),
+print("\nbest:", best_law)
+print("\nthe scalars of each law (value, and whether the least-squares covariance determines it):")
+for law, r in laws:
+    if isinstance(r, nf.FitResult):
+        print(f"  {law:11s}", "  ".join(f"{k} = {float(q.value):.4g}{'' if bool(q.determined) else ' (undetermined)'}"
+                                        for k, q in r.quantities.items() if np.ndim(q.value) == 0 and not q.fixed))'''),
         ("code", r'''
 fig, axes = plt.subplots(1, len(laws), figsize=(4.2 * len(laws), 3.4), sharey=True)
 for ax, (law, r) in zip(axes, laws):

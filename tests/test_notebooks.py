@@ -29,12 +29,17 @@ nbformat = pytest.importorskip("nbformat", reason="the 'notebooks' extra is not 
 
 
 def _generator():
-    sys.path.insert(0, str(NB_DIR))
+    """notebooks/make_notebooks.py as a module (no bytecode written next to it)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("_naraehon_make_notebooks", NB_DIR / "make_notebooks.py")
+    module = importlib.util.module_from_spec(spec)
+    saved, sys.dont_write_bytecode = sys.dont_write_bytecode, True
     try:
-        import make_notebooks
+        spec.loader.exec_module(module)
     finally:
-        sys.path.remove(str(NB_DIR))
-    return make_notebooks
+        sys.dont_write_bytecode = saved
+    return module
 
 
 def _unstripped(nb) -> list[str]:
