@@ -9,6 +9,16 @@ import pytest
 jax.config.update("jax_enable_x64", True)
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
+
+# One persistent XLA compilation cache for the whole run, shared by the xdist workers and by the fit-pigment
+# subprocesses the CLI tests start (they read NARAEHON_FIT_CACHE_DIR): the same programs (a fit of the gunjo
+# series, rho_dt under grad) are compiled once per run instead of once per test. It only saves compile time;
+# every test still computes its values. A fresh clone starts with an empty cache.
+_CACHE = os.environ.setdefault("NARAEHON_FIT_CACHE_DIR", str(REPO / ".jax_cache"))
+if _CACHE.strip().lower() not in ("", "off", "none", "0"):
+    os.makedirs(_CACHE, exist_ok=True)
+    jax.config.update("jax_compilation_cache_dir", _CACHE)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
 SHARED = pathlib.Path(os.environ.get("NARAEHON_SHARED", REPO.parent / "shared"))
 
 
