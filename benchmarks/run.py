@@ -34,6 +34,7 @@ import re
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
@@ -71,7 +72,7 @@ REGISTRY: tuple[Module, ...] = (
     Module("posterior", "Posterior: ESS per second, emcee vectorized vs not, NUTS (issue 5, issue 7 §2.4)",
            "benchmarks.bench_posterior", runs_flag="--repeats"),
     Module("export", "export", "benchmarks.bench_export"),
-    Module("stress", "stress", "benchmarks.stress", args=("--quiet",), quick=("--scale", "0.002", "--quiet"),
+    Module("stress", "stress", "benchmarks.stress", quick=("--scale", "0.002"),
            runs_flag=None, timeout_s=4 * 3600.0, default=False),
     Module("mitsuba", "Mitsuba 3 path tracing against the dipole (accuracy, not timing)", "benchmarks.bench_export",
            args=("--mitsuba-table", "--spp", "512", "--size", "16"),
@@ -140,7 +141,7 @@ def machine_block(python: str) -> str:
         f"- CPU: {_cpu_model()}, {cores} logical core{'s' if cores != 1 else ''} (`lscpu`)",
         f"- memory: {_memory_gib()}; OS: {_os_name()}",
         f"- software: {_versions(python)}",
-        f"- last `benchmarks.run`: {_now()}, commit {commit()}, load average {_load()} at its start",
+        f"- last written by `benchmarks.run`: {_now()}, commit {commit()}, load average {_load()} then",
         "",
         "Each section below names its own command, date, commit and load: sections are regenerated one module at "
         "a time (`python -m benchmarks.run --only NAME`), so they may come from different runs.",
@@ -179,20 +180,40 @@ def command(mod: Module, runs: int, quick: bool) -> list[str]:
     return ["-m", mod.module, *args]
 
 
-def run_module(mod: Module, python: str, runs: int, quick: bool, timeout: float | None = None) -> Outcome:
+def run_module(mod: Module, python: str, runs: int, quick: bool, timeout: float | None = None, *,
+               echo: bool = True) -> Outcome:
     argv = command(mod, runs, quick)
     before = _load()
     t0 = time.perf_counter()
     env = dict(os.environ, PYTHONUNBUFFERED="1")
+    # stdout is the section (captured); stderr is the module's progress: shown live and kept for the report.
+    p = subprocess.Popen([python, *argv], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         env=env)
+    err_lines: list[str] = []
+
+    def pump():
+        for line in p.stderr:
+            err_lines.append(line)
+            if echo:
+                sys.stderr.write(f"  [{mod.name}] {line}")
+                sys.stderr.flush()
+
+    out_chunks: list[str] = []
+    readers = [threading.Thread(target=pump, daemon=True),
+               threading.Thread(target=lambda: out_chunks.append(p.stdout.read()), daemon=True)]
+    for r in readers:
+        r.start()
     try:
-        p = subprocess.run([python, *argv], cwd=REPO, capture_output=True, text=True, env=env,
-                           timeout=timeout or mod.timeout_s)
-        rc, out, err = p.returncode, p.stdout, p.stderr
-    except subprocess.TimeoutExpired as e:
+        rc = p.wait(timeout=timeout or mod.timeout_s)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        p.wait()
         rc = None
-        out = e.stdout.decode() if isinstance(e.stdout, bytes) else (e.stdout or "")
-        err = (e.stderr.decode() if isinstance(e.stderr, bytes) else (e.stderr or "")) + "\n(timed out)"
-    return Outcome(mod, argv, rc, out, err, time.perf_counter() - t0, before, _load(), quick)
+        err_lines.append("\n(timed out)")
+    for r in readers:
+        r.join(timeout=10)
+    return Outcome(mod, argv, rc, "".join(out_chunks), "".join(err_lines), time.perf_counter() - t0, before, _load(),
+                   quick)
 
 
 def _render_stdout(text: str) -> str:

@@ -127,6 +127,11 @@ def _torrance_sparrow_unchecked(wi, wo, m, eta, factor):
     wo = jnp.asarray(wo)
     wi, wo = jnp.broadcast_arrays(wi, wo)
     above = (wi[..., 2] > 0) & (wo[..., 2] > 0)
+    # Nearly opposite grazing directions (|wi + wo|^2 below the dtype's epsilon, i.e. both within ~1e-8 rad
+    # (float64) or ~3e-4 rad (float32) of the horizon) are treated as on the horizon, f_r = 0: normalising
+    # their tiny half vector would overflow the gradient.
+    s0 = wi + wo
+    above = above & (jnp.sum(s0 * s0, axis=-1) > jnp.finfo(jnp.result_type(s0, float)).eps)
     # Below the horizon f_r = 0: compute on the normal instead (double where), so that no gradient of the
     # discarded branch (e.g. normalising wi + wo ~ 0 for opposite grazing directions) can be inf or NaN.
     normal = jnp.zeros_like(wi).at[..., 2].set(1.0)
