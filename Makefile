@@ -4,7 +4,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test bench stress notebooks clean
+.PHONY: demo test test-all bench stress notebooks clean
 
 $(STAMP): pyproject.toml
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "error: $(PYTHON) not found; set PYTHON=/path/to/python3.11" >&2; exit 2; }
@@ -16,7 +16,12 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(VENV)/bin/fit-pigment --config configs/gunjo.yaml --no-posterior
 
+# `make test` runs every test not marked `slow` (the CI gate, about 10-15 min on 2 cores); `make test-all`
+# adds the slow ones (long fits, posterior chains, notebooks, full-geometry gradients).
 test: $(STAMP)
+	$(PY) -m pytest -n 2 -q -m "not slow"
+
+test-all: $(STAMP)
 	$(PY) -m pytest -n 2 -q
 
 bench: $(STAMP)
