@@ -61,6 +61,7 @@ _W_LIN = 0.15
 # Below this tau the gap measure does not resolve (no critical tau is that small for theta <= 89.5 deg).
 _TAU_FLOOR = 1e-8
 _F32_COS_FLOOR = 1e-4
+_F64_COS_FLOOR = 1e-10
 
 
 @functools.lru_cache(maxsize=None)
@@ -246,11 +247,11 @@ def rho_dt(
     check_range("roughness", roughness, 0.0, float("inf"), lo_open=True, hi_open=True)
     check_range("eta", eta, 1.0, float("inf"), hi_open=True)
     c, m, e = jnp.broadcast_arrays(jnp.asarray(cos_theta), jnp.asarray(roughness), jnp.asarray(eta))
-    if c.dtype == jnp.float32:
-        # float32 cannot resolve the slope-axis split points within ~0.006 deg of grazing (they crowd at
-        # tau ~ cos^2): there the direction is evaluated at cos = 1e-4 (gradient 0 in cos below it), which keeps
-        # values and gradients finite. float64 needs no floor.
-        c = jnp.maximum(c, jnp.asarray(_F32_COS_FLOOR, c.dtype))
+    # The slope-axis split points crowd at tau ~ cos^2 near grazing, which the dtype cannot resolve below a
+    # floor: within ~0.006 deg (float32) or ~6e-9 deg (float64) of grazing the direction is evaluated at the
+    # floor (gradient 0 in cos below it), which keeps values and gradients finite.
+    floor = _F32_COS_FLOOR if jnp.result_type(c, m, e) == jnp.float32 else _F64_COS_FLOOR
+    c = jnp.maximum(c, floor)  # a Python float: keeps c's (possibly weak) dtype
     return 1.0 - (factor * math.pi) * _reflected_fraction(c, m, e, n_tau, n_phi, n_fill)
 
 
