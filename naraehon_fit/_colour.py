@@ -17,6 +17,19 @@ __all__ = ["linear_srgb_weights", "linear_srgb", "srgb_encode", "lab_from_linear
 _FINE = np.arange(360.0, 831.0, 1.0)
 
 
+def fine_interpolation_matrix(wavelength_nm: np.ndarray) -> np.ndarray:
+    """(n_fine, n_wl) matrix P with fine = P @ coarse: linear interpolation of a spectrum sampled on the
+    strictly increasing ``wavelength_nm`` onto the 1 nm grid 360-830 nm, held constant beyond its ends."""
+    wl = np.asarray(wavelength_nm, dtype=np.float64)
+    idx = np.clip(np.searchsorted(wl, _FINE, side="right") - 1, 0, wl.size - 2)
+    t = np.clip((_FINE - wl[idx]) / (wl[idx + 1] - wl[idx]), 0.0, 1.0)
+    p = np.zeros((_FINE.size, wl.size))
+    rows = np.arange(_FINE.size)
+    p[rows, idx] += 1.0 - t
+    p[rows, idx + 1] += t
+    return p
+
+
 @functools.lru_cache(maxsize=1)
 def _xyz_weights_fine() -> np.ndarray:
     """(3, n_fine) weights on the 1 nm grid 360-830 nm: cmf(lambda) D65(lambda) / sum(ybar D65), so that a
@@ -47,14 +60,7 @@ def linear_srgb_weights(wavelength_nm) -> np.ndarray:
     wl = np.asarray(wavelength_nm, dtype=np.float64)
     if wl.ndim != 1 or wl.size < 2 or np.any(np.diff(wl) <= 0):
         raise ValueError("wavelength_nm must be a strictly increasing 1-D grid of at least 2 points (nm)")
-    # interpolation matrix: fine = P @ coarse (linear, constant beyond the ends)
-    idx = np.clip(np.searchsorted(wl, _FINE, side="right") - 1, 0, wl.size - 2)
-    t = np.clip((_FINE - wl[idx]) / (wl[idx + 1] - wl[idx]), 0.0, 1.0)
-    p = np.zeros((_FINE.size, wl.size))
-    rows = np.arange(_FINE.size)
-    p[rows, idx] += 1.0 - t
-    p[rows, idx + 1] += t
-    return _xyz_to_linear_srgb() @ (_xyz_weights_fine() @ p)
+    return _xyz_to_linear_srgb() @ (_xyz_weights_fine() @ fine_interpolation_matrix(wl))
 
 
 def linear_srgb(reflectance, wavelength_nm) -> np.ndarray:

@@ -36,12 +36,13 @@ import hashlib
 import json
 import math
 import os
-import tempfile
 from collections.abc import Sequence
 from importlib import resources
 from typing import Any
 
 import numpy as np
+
+from ._measurement import write_text_atomic
 
 from ._errors import InputError
 
@@ -474,18 +475,7 @@ def build_library(
     return doc
 
 
-def _atomic_write_text(path: str, text: str) -> None:
-    d = os.path.dirname(os.path.abspath(path)) or "."
-    os.makedirs(d, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=d)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+_atomic_write_text = write_text_atomic
 
 
 def write_library(doc: dict, path: str | os.PathLike) -> str:

@@ -27,26 +27,17 @@ from __future__ import annotations
 import math
 import os
 import re
-import tempfile
 from collections.abc import Iterator
 
 import numpy as np
+
+from ._measurement import write_text_atomic
 
 __all__ = ["write_pbrt", "write_mitsuba", "write_blender", "cycles_single_scatter_albedo", "cycles_base_color"]
 
 
 def _atomic_text(path: str, text: str) -> str:
-    d = os.path.dirname(os.path.abspath(path)) or "."
-    os.makedirs(d, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=d)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    write_text_atomic(path, text)
     return path
 
 

@@ -24,7 +24,6 @@ import numpy as np
 __all__ = ["delta_e2000", "lab_d65", "fit_document", "write_outputs", "atomic_write_bytes", "FIT_JSON_VERSION"]
 
 FIT_JSON_VERSION = 1
-_FINE = np.arange(360.0, 831.0, 1.0)
 
 
 # --- colour -------------------------------------------------------------------------------------------------
@@ -46,14 +45,9 @@ def _xyz_fine() -> np.ndarray:
 def _xyz_weights(wavelength_nm: np.ndarray) -> np.ndarray:
     """(3, n_wl): XYZ = W @ R for a reflectance R sampled on ``wavelength_nm``, interpolated linearly onto 1 nm
     and held constant beyond the grid's ends (a 400-700 nm grid misses little of the visible's weight)."""
-    wl = np.asarray(wavelength_nm, dtype=np.float64)
-    idx = np.clip(np.searchsorted(wl, _FINE, side="right") - 1, 0, wl.size - 2)
-    t = np.clip((_FINE - wl[idx]) / (wl[idx + 1] - wl[idx]), 0.0, 1.0)
-    p = np.zeros((_FINE.size, wl.size))
-    rows = np.arange(_FINE.size)
-    p[rows, idx] += 1.0 - t
-    p[rows, idx + 1] += t
-    return _xyz_fine() @ p
+    from ._colour import fine_interpolation_matrix
+
+    return _xyz_fine() @ fine_interpolation_matrix(wavelength_nm)
 
 
 def lab_d65(wavelength_nm: np.ndarray, reflectance: np.ndarray) -> np.ndarray:
