@@ -37,7 +37,7 @@ from ._errors import InputError
 from ._geometry import Geometry
 from ._grain import grain_size_um as _table_size
 from ._measurement import Measurement
-from ._model import PigmentParameters, predict_spectrum
+from ._model import PigmentParameters, predict_spectrum, resolve_rho_dt_method
 from ._options import FitOptions, ModelOptions
 
 __all__ = [
@@ -405,6 +405,7 @@ class FitProblem:
     d_um: np.ndarray  # (n_meas,)
     groups: tuple[_Group, ...]
     labels: tuple[str, ...]
+    rho_dt_method: str = "quadrature"  # "table" or "quadrature", resolved from model.rho_dt by prepare()
 
     @property
     def n_data(self) -> int:
@@ -422,7 +423,8 @@ class FitProblem:
         for g in self.groups:
             d = jnp.asarray(g.d_um, theta.dtype)[:, None]
             pred = jnp.broadcast_to(
-                predict_spectrum(params, g.geometry, d, law, norm), (g.d_um.size, self.wavelength_nm.size)
+                predict_spectrum(params, g.geometry, d, law, norm, self.rho_dt_method),
+                (g.d_um.size, self.wavelength_nm.size),
             )
             if self.param.n_scales:
                 pred = pred * scales[jnp.asarray(g.scale_index)][:, None]
@@ -499,9 +501,24 @@ def prepare(measurements: Sequence[Measurement], model: ModelOptions, fit: FitOp
         idx = np.asarray(idx)
         sidx = np.zeros(idx.size, dtype=int) if n_scales == 1 else idx.copy()
         groups.append(_Group(geom, idx, ds[idx], sidx))
+    method = resolve_rho_dt_method(model.rho_dt, [g.geometry for g in groups], _eta_interval(model, wl))
     return FitProblem(
-        param, tuple(measurements), wl, np.stack(ys), np.stack(ws), weighted, ds, tuple(groups), tuple(labels)
+        param, tuple(measurements), wl, np.stack(ys), np.stack(ws), weighted, ds, tuple(groups), tuple(labels),
+        method,
     )
+
+
+def _eta_interval(model: ModelOptions, wl: np.ndarray) -> tuple[float, float]:
+    """The closed interval that eta (or the Cauchy eta(lambda) on the grid) can take in the fit."""
+    if model.eta_model == "scalar":
+        if "eta" in model.fixed:
+            return (model.fixed["eta"], model.fixed["eta"])
+        return (model.eta_bounds.lo, model.eta_bounds.hi)
+    a = (model.fixed["eta_A"],) * 2 if "eta_A" in model.fixed else (model.eta_bounds.lo, model.eta_bounds.hi)
+    b = (model.fixed["eta_B"],) * 2 if "eta_B" in model.fixed else ETA_B_BOUNDS
+    inv = 1.0 / (np.asarray(wl, dtype=float) * 1e-3) ** 2
+    vals = [ai + bi * v for ai in a for bi in b for v in (inv.min(), inv.max())]
+    return (float(min(vals)), float(max(vals)))
 
 
 # --- the start ----------------------------------------------------------------------------------------------
@@ -956,6 +973,7 @@ def fit_pigment(
     solver_stats = {
         "solver": "LevenbergMarquardt" if fit.solver == "lm" else "Dogleg",
         "jacobian": "forward-mode (jax.jacfwd)",
+        "rho_dt": problem.rho_dt_method,
         "rtol": fit.rtol,
         "atol": fit.atol,
         "max_steps": fit.max_steps,

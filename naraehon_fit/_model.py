@@ -6,17 +6,20 @@ the fitter both call :func:`predict_spectrum`, so that what is generated is exac
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from typing import Literal
 
 import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
+from ._errors import InputError
 from ._geometry import Geometry
 from ._grain import darkening_factor, roughness_from_grain
 from ._reflectance import reflectance_factor
 
-__all__ = ["PigmentParameters", "GrainLaw", "predict_spectrum"]
+__all__ = ["PigmentParameters", "GrainLaw", "predict_spectrum", "resolve_rho_dt_method"]
 
 GrainLaw = Literal["paper", "power", "scattering"]
 
@@ -51,6 +54,7 @@ def predict_spectrum(
     grain_size_um: float,
     law: GrainLaw = "paper",
     normalization: Literal["unit", "paper"] = "unit",
+    rho_dt_method: Literal["quadrature", "table", "auto"] = "quadrature",
 ) -> Float[Array, " n_wl"]:
     """Reflectance factor spectrum of a swatch of grain size ``grain_size_um`` (µm) under ``geometry``.
 
@@ -58,7 +62,8 @@ def predict_spectrum(
     * ``power``: subsurface term times (d_ref/d)^k;
     * ``scattering``: sigma_s'(d) = sigma_s'_ref (d_ref/d)^gamma, no darkening factor.
 
-    The roughness follows m = m_ref (d/d_ref)^beta under every law.
+    The roughness follows m = m_ref (d/d_ref)^beta under every law. ``rho_dt_method`` chooses how rho_dt is
+    evaluated (:func:`naraehon_fit.optics.rho_dt`); :func:`resolve_rho_dt_method` picks it for a fit.
     """
     d = jnp.asarray(grain_size_um)
     m = roughness_from_grain(d, params.m_ref, params.d_ref_um, params.beta)
@@ -73,4 +78,40 @@ def predict_spectrum(
         s = params.sigma_s_prime * darkening_factor(d, params.d_ref_um, params.gamma)
     else:
         raise ValueError(f"grain law {law!r}: valid values are 'paper', 'power' and 'scattering'")
-    return reflectance_factor(geometry, params.sigma_a, s, params.eta, m, normalization, darkening=dark)
+    return reflectance_factor(
+        geometry, params.sigma_a, s, params.eta, m, normalization, darkening=dark, rho_dt_method=rho_dt_method
+    )
+
+
+def resolve_rho_dt_method(
+    option: Literal["auto", "table", "quadrature"],
+    geometries: Sequence[Geometry],
+    eta_interval: tuple[float, float],
+) -> Literal["table", "quadrature"]:
+    """The rho_dt evaluation for a fit over ``geometries`` with eta confined to ``eta_interval``.
+
+    ``auto`` takes the table (:func:`naraehon_fit.optics.rho_dt_table`) when every direction whose rho_dt is
+    needed (incidence, and view for bidirectional geometries) and the whole eta interval lie inside its domain,
+    else the quadrature; ``table`` demands it and raises :class:`InputError` naming what lies outside."""
+    from .optics._rho_dt_table import in_table_domain, table_domain
+
+    if option == "quadrature":
+        return "quadrature"
+    outside = []
+    for g in geometries:
+        angles = [g.incidence_deg] + ([g.view_deg] if g.kind == "bidirectional" else [])
+        for a in angles:
+            if not in_table_domain(math.cos(math.radians(a)), *eta_interval):
+                outside.append(f"{a} deg")
+    if not outside:
+        return "table"
+    if option == "table":
+        d = table_domain()
+        theta_max = math.degrees(math.acos(d["cos_theta"][0]))
+        raise InputError(
+            f"model.rho_dt: table needs every angle <= {theta_max:.0f} deg and eta bounds within "
+            f"[{d['eta'][0]}, {d['eta'][1]}]; outside: {', '.join(sorted(set(outside)))} with eta in "
+            f"{list(eta_interval)} (use rho_dt: auto or quadrature)",
+            key="model.rho_dt",
+        )
+    return "quadrature"

@@ -54,6 +54,10 @@ class ModelOptions(_Strict):
         eta_bounds, m_ref_bounds, beta_bounds, k_bounds, gamma_bounds, scale_bounds: open intervals of the
             sigmoid reparametrisations (physical units).
         sigma_s_bounds_per_mm: open interval of sigma_s' (mm^-1), a sigmoid in log sigma_s'.
+        rho_dt: how the boundary transmittance rho_dt is evaluated: ``auto`` (default: the shipped table where
+            every angle is <= 75 deg and eta's bounds lie in [1, 3], else the quadrature), ``table`` or
+            ``quadrature`` (the reference integral; slower to compile and to run). See
+            :func:`naraehon_fit.optics.rho_dt`.
     """
 
     grain_law: Literal["paper", "power", "scattering"] = "paper"
@@ -73,6 +77,7 @@ class ModelOptions(_Strict):
     gamma_bounds: Bounds = Bounds(lo=-3.0, hi=3.0)
     scale_bounds: Bounds = Bounds(lo=0.2, hi=5.0)
     sigma_s_bounds_per_mm: Bounds = Bounds(lo=1e-2, hi=1e5)
+    rho_dt: Literal["auto", "table", "quadrature"] = "auto"
 
     @model_validator(mode="after")
     def _consistent(self):

@@ -89,7 +89,7 @@ class FittedModel:
             raise InputError(f"grain size {grain_size_um} µm: valid range is (0, inf)", key="grain_size_um")
         geom = self.geometry if geometry is None else geometry
         return np.asarray(
-            predict_spectrum(self.parameters(wavelength_nm), geom, d, self.grain_law, self.normalization)
+            predict_spectrum(self.parameters(wavelength_nm), geom, d, self.grain_law, self.normalization, "auto")
         )
 
     def wavelengths(self, wavelength_nm=None) -> np.ndarray:

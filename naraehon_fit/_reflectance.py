@@ -10,6 +10,7 @@ from jaxtyping import Array, ArrayLike, Float
 from ._geometry import Geometry
 from .optics import dipole_disk, dipole_total, rho_dt, rho_dt_hemispherical_average, torrance_sparrow
 from .optics._microfacet import Normalization
+from .optics._rho_dt import Method
 
 __all__ = ["reflectance_factor", "reflectance_components"]
 
@@ -21,6 +22,8 @@ def reflectance_components(
     eta: ArrayLike,
     roughness: ArrayLike,
     normalization: Normalization = "unit",
+    *,
+    rho_dt_method: Method = "quadrature",
 ) -> tuple[Float[Array, "..."], Float[Array, "..."]]:
     r"""Specular and subsurface parts of the reflectance factor (each relative to a perfect Lambertian reflector).
 
@@ -43,6 +46,8 @@ def reflectance_components(
         eta: relative refractive index (scalar, or per wavelength).
         roughness: Beckmann m of the boundary.
         normalization: of the Beckmann distribution.
+        rho_dt_method: how rho_dt of the incident and viewing directions is evaluated (:func:`~.optics.rho_dt`:
+            ``quadrature``, ``table`` or ``auto``); the hemispherical average always uses the quadrature.
     """
     if not isinstance(geometry, Geometry):
         raise TypeError(f"geometry must be a naraehon_fit.Geometry, got {type(geometry).__name__}")
@@ -52,10 +57,10 @@ def reflectance_components(
         diffuse = dipole_total(sigma_a, sigma_s_prime, eta)
     else:
         diffuse = dipole_disk(geometry.spot_radius_mm, sigma_a, sigma_s_prime, eta)
-    t_i = rho_dt(cos_i, roughness, eta, normalization)
+    t_i = rho_dt(cos_i, roughness, eta, normalization, method=rho_dt_method)
     if geometry.kind == "bidirectional":
         cos_o = math.cos(math.radians(geometry.view_deg))
-        t_o = rho_dt(cos_o, roughness, eta, normalization)
+        t_o = rho_dt(cos_o, roughness, eta, normalization, method=rho_dt_method)
         dtype = jnp.result_type(jnp.asarray(roughness), jnp.asarray(eta), float)
         specular = math.pi * torrance_sparrow(
             jnp.asarray(wi, dtype), jnp.asarray(wo, dtype), roughness, eta, normalization
@@ -76,12 +81,15 @@ def reflectance_factor(
     normalization: Normalization = "unit",
     *,
     darkening: ArrayLike = 1.0,
+    rho_dt_method: Method = "quadrature",
 ) -> Float[Array, "..."]:
     r"""Reflectance factor (pi x BRDF, or directional--hemispherical reflectance) of the pigment layer.
 
     The sum of :func:`reflectance_components`, the subsurface part multiplied by ``darkening``, the grain law's
     :math:`(d_{ref}/d)^k` (section 4-3; 1 for no grain law). Broadcasts over wavelength arrays of sigma_a and
-    sigma_s'. Dimensionless.
+    sigma_s'. Dimensionless. ``rho_dt_method`` as in :func:`reflectance_components`.
     """
-    specular, subsurface = reflectance_components(geometry, sigma_a, sigma_s_prime, eta, roughness, normalization)
+    specular, subsurface = reflectance_components(
+        geometry, sigma_a, sigma_s_prime, eta, roughness, normalization, rho_dt_method=rho_dt_method
+    )
     return specular + darkening * subsurface

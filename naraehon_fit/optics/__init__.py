@@ -19,3 +19,4 @@ from ._microfacet import (
     vcavity_shadowing as vcavity_shadowing,
 )
 from ._rho_dt import rho_dt as rho_dt, rho_dt_hemispherical_average as rho_dt_hemispherical_average
+from ._rho_dt_table import rho_dt_table as rho_dt_table, table_domain as rho_dt_table_domain

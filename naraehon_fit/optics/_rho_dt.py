@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import functools
 import math
+from typing import Literal
 
 import jax.numpy as jnp
 import numpy as np
@@ -45,6 +46,8 @@ from jaxtyping import Array, ArrayLike, Float
 from .._validate import check_range
 from ._fresnel import _fresnel_unchecked
 from ._microfacet import Normalization, check_normalization
+
+Method = Literal["quadrature", "table", "auto"]
 
 __all__ = ["rho_dt", "rho_dt_hemispherical_average"]
 
@@ -220,6 +223,7 @@ def rho_dt(
     n_tau: int = N_TAU,
     n_phi: int = N_PHI,
     n_fill: int = N_FILL,
+    method: Method = "quadrature",
 ) -> Float[Array, "..."]:
     r"""Directional transmittance of the rough boundary, Eq. (3):
     :math:`\rho_{dt}(\omega) = 1 - \int f_r(\omega, \omega_i)\,(n\cdot\omega_i)\,d\omega_i`,
@@ -238,11 +242,23 @@ def rho_dt(
         n_tau: Gauss--Legendre nodes on each of the 7 + n_fill pieces of the slope axis tau = (tan(theta_h)/m)^2.
         n_phi: Gauss--Legendre nodes on each of the 3 azimuthal pieces between kinks.
         n_fill: extra split points of the slope axis, placed in its widest gaps.
+        method: ``"quadrature"`` (default: the integral above), ``"table"`` (the shipped piecewise Chebyshev
+            table of this quadrature, :mod:`._rho_dt_table`: within ~2e-8 of it for theta <= 75 deg and
+            eta in [1, 3], ~10x cheaper to evaluate and far cheaper to compile and differentiate) or ``"auto"``
+            (the table where cos_theta and eta are concrete and inside its domain, else the quadrature).
 
     Returns:
         rho_dt, dimensionless (in [0, 1] for ``"unit"``), broadcast over the inputs, in their float dtype.
     """
     factor = check_normalization(normalization)
+    if method not in ("quadrature", "table", "auto"):
+        raise ValueError(f"method {method!r}: valid values are 'quadrature', 'table' and 'auto'")
+    if method == "auto":
+        method = "table" if _table_applies(cos_theta, eta) else "quadrature"
+    if method == "table":
+        from ._rho_dt_table import rho_dt_table
+
+        return 1.0 - (factor * math.pi) * (1.0 - rho_dt_table(cos_theta, roughness, eta))
     check_range("cos_theta", cos_theta, 0.0, 1.0)
     check_range("roughness", roughness, 0.0, float("inf"), lo_open=True, hi_open=True)
     check_range("eta", eta, 1.0, float("inf"), hi_open=True)
@@ -253,6 +269,24 @@ def rho_dt(
     floor = _F32_COS_FLOOR if jnp.result_type(c, m, e) == jnp.float32 else _F64_COS_FLOOR
     c = jnp.maximum(c, floor)  # a Python float: keeps c's (possibly weak) dtype
     return 1.0 - (factor * math.pi) * _reflected_fraction(c, m, e, n_tau, n_phi, n_fill)
+
+
+def _table_applies(cos_theta, eta) -> bool:
+    """Whether cos_theta and eta are concrete and inside the table's domain (``method="auto"``)."""
+    import jax
+
+    from ._rho_dt_table import table_domain
+
+    try:
+        c = np.asarray(cos_theta, dtype=np.float64)
+        e = np.asarray(eta, dtype=np.float64)
+    except (TypeError, jax.errors.TracerArrayConversionError):
+        return False
+    d = table_domain()
+    return bool(
+        c.size and e.size and np.all((c >= d["cos_theta"][0]) & (c <= d["cos_theta"][1]))
+        and np.all((e >= d["eta"][0]) & (e <= d["eta"][1]))
+    )
 
 
 def rho_dt_hemispherical_average(
