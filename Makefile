@@ -17,7 +17,7 @@ demo: $(STAMP)
 	$(VENV)/bin/fit-pigment --config configs/gunjo.yaml --no-posterior
 
 # `make test` runs every test not marked `slow` (the CI gate, about 10-15 min on 2 cores); `make test-all`
-# adds the slow ones (long fits, posterior chains, notebooks, full-geometry gradients).
+# adds the slow ones (long fits, posterior chains, full-geometry gradients).
 test: $(STAMP)
 	$(PY) -m pytest -n 2 -q -m "not slow"
 

@@ -33,6 +33,10 @@ from ._fit import (
     fit_pigment as fit_pigment,
 )
 from ._predict import FittedModel as FittedModel, load_fit as load_fit, predict as predict
+from ._options import FitOptions as FitOptions, ModelOptions as ModelOptions
+from ._posterior import write_corner as write_corner
+from ._report import delta_e2000 as delta_e2000
+from ._api import export as export, save_fit as save_fit
 
 __version__ = "0.1.0"
 

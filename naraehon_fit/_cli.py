@@ -218,7 +218,6 @@ def _fit_main(argv: Sequence[str]) -> int:
         console.print(f"[bold red]fit-pigment: input error:[/] {e}", highlight=False)
         return 2
     timings["read_s"] = time.perf_counter() - t0
-    notes = []
     posterior_requested = not args.no_posterior and cfg.posterior.enabled
     post = None
     try:
@@ -229,12 +228,15 @@ def _fit_main(argv: Sequence[str]) -> int:
             timings["fit_s"] = time.perf_counter() - t1
             comparison = None
             if args.compare_laws:
+                from ._api import law_row
+
                 status.update("comparing grain laws")
                 comparison = []
                 for law, r in compare_laws(measurements, cfg.model, fit_opts, progress=progress):
-                    comparison.append(_law_row(law, r))
+                    comparison.append(law_row(law, r))
             status.update("colour differences and plot")
-            from ._report import delta_e2000, fit_document, plot_png, write_outputs
+            from ._api import write_fit
+            from ._report import delta_e2000
 
             t2 = time.perf_counter()
             de = delta_e2000(result.wavelength_nm, result.model_spectra, result.problem.y)
@@ -249,28 +251,20 @@ def _fit_main(argv: Sequence[str]) -> int:
                 post = sample_posterior(result, popts, out_dir=out_dir, resume=args.resume, progress=progress,
                                         fit_options=fit_opts)
                 timings["posterior_s"] = time.perf_counter() - t3
-                if not post.converged:
-                    notes.append(f"the posterior did not converge: {post.chain.reason}")
-            doc = fit_document(
+            written = write_fit(
                 result,
+                out_dir,
+                posterior=post,
+                comparison=comparison,
                 config_path=str(cfg.path) if cfg.path else None,
                 config_sha256=cfg.sha256,
-                comparison=comparison,
-                posterior=None if post is None else post.to_json(),
                 delta_e=de,
-                notes=notes,
                 timings={
                     **timings,
                     "compilation_cache": cache,
                     "process_s": time.perf_counter() - _T_START,
                 },
             )
-            png = plot_png(result, de) if post is None else plot_png(result, de, band=post.predictive)
-            written = write_outputs(out_dir, doc, png)
-            if post is not None:
-                from ._posterior import write_corner
-
-                written.append(write_corner(post, pathlib.Path(out_dir) / "corner.png"))
             timings["report_s"] = time.perf_counter() - t2
     except InputError as e:
         console.print(f"[bold red]fit-pigment: input error:[/] {e}", highlight=False)
@@ -321,27 +315,6 @@ def _posterior_lines(post) -> list[str]:
     if ident["at_bound"]:
         lines.append("  at a bound: " + ", ".join(f"{b['parameter']} ({b['bound']})" for b in ident["at_bound"]))
     return lines
-
-
-def _law_row(law, r) -> dict:
-    import numpy as np
-
-    from ._fit import FitResult
-    from ._report import delta_e2000
-
-    if isinstance(r, FitResult):
-        de = delta_e2000(r.wavelength_nm, r.model_spectra, r.problem.y)
-        return {
-            "law": law,
-            "converged": True,
-            "cost": r.cost,
-            "bic": r.bic,
-            "n_parameters": r.n_params,
-            "median_delta_e2000": float(np.median(de)),
-            "max_delta_e2000": float(np.max(de)),
-            "steps": r.solver["steps"],
-        }
-    return {"law": law, "converged": False, "status": getattr(r, "status", str(r)), "cost": None, "bic": None}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -23,6 +23,7 @@ physical quantity is reported with its 1 sigma and whether the data determined i
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -627,11 +628,18 @@ def _start_offsets(problem: FitProblem, n: int, seed: int) -> np.ndarray:
 # --- the solve ----------------------------------------------------------------------------------------------
 
 
-def _solver(fit: FitOptions):
+SOLVER_NAMES = {"lm": "LevenbergMarquardt", "dogleg": "Dogleg"}
+
+
+def _solver_keys(fit: FitOptions) -> tuple[str, ...]:
+    return ("lm", "dogleg") if fit.solver == "both" else (fit.solver,)
+
+
+def _solver(key: str, fit: FitOptions):
     import lineax as lx
     import optimistix as optx
 
-    if fit.solver == "lm":
+    if key == "lm":
         return optx.LevenbergMarquardt(rtol=fit.rtol, atol=fit.atol)
     # The undamped dogleg sub-problem is rank-deficient where the data do not fix a direction: SVD handles it.
     return optx.Dogleg(rtol=fit.rtol, atol=fit.atol, linear_solver=lx.SVD())
@@ -704,13 +712,13 @@ def _make_solve(problem: FitProblem, fit: FitOptions) -> Callable:
     start: the residuals, the Jacobian and the physical quantities with their Jacobian."""
     import optimistix as optx
 
-    solver = _solver(fit)
+    solvers = [_solver(k, fit) for k in _solver_keys(fit)]
     residuals, plain, _ = _residual_function(problem)
 
     def fn(theta, args):
         return residuals(theta, *args)
 
-    def one(theta0, y, w):
+    def one_with(solver, theta0, y, w):
         sol = optx.least_squares(
             fn, solver, theta0, args=(y, w), options={"jac": "fwd"}, max_steps=fit.max_steps, throw=False
         )
@@ -726,11 +734,16 @@ def _make_solve(problem: FitProblem, fit: FitOptions) -> Callable:
     def solve(y, w, offsets):
         theta0 = _start_theta_traced(problem, fit, y)
         starts = theta0[None, :] + offsets
-        if offsets.shape[0] == 1:
-            outs = one(starts[0], y, w)
-            thetas, codes, steps, costs, rs, jacs = (o[None] for o in outs)
-        else:
-            thetas, codes, steps, costs, rs, jacs = jax.vmap(one, in_axes=(0, None, None))(starts, y, w)
+        per_solver = []
+        for solver in solvers:  # every solver from every start: (solver, start) flattened, solver-major
+            one = functools.partial(one_with, solver)
+            if offsets.shape[0] == 1:
+                per_solver.append(tuple(o[None] for o in one(starts[0], y, w)))
+            else:
+                per_solver.append(jax.vmap(one, in_axes=(0, None, None))(starts, y, w))
+        thetas, codes, steps, costs, rs, jacs = (
+            jnp.concatenate([ps[i] for ps in per_solver], axis=0) for i in range(6)
+        )
         ok = codes == optx.RESULTS.successful._value
         best = jnp.argmin(jnp.where(ok, costs, jnp.inf))
         best = jnp.where(jnp.any(ok), best, jnp.argmin(costs))
@@ -957,6 +970,8 @@ def fit_pigment(
     dtype = jnp.result_type(float)
     timings["prepare_s"] = time.perf_counter() - t0
     n_starts = offsets.shape[0]
+    keys = _solver_keys(fit)
+    runs = [(k, i) for k in keys for i in range(n_starts)]  # the order of the solve's flattened outputs
     say(f"solving {problem.param.size} parameters on {problem.n_data} data points ({fit.solver}, "
         f"{n_starts} start{'s' if n_starts > 1 else ''})")
     t1 = time.perf_counter()
@@ -971,24 +986,25 @@ def fit_pigment(
     codes, steps, costs, thetas = out["codes"], out["steps"], out["costs"], out["thetas"]
     code = int(codes[best])
     solver_stats = {
-        "solver": "LevenbergMarquardt" if fit.solver == "lm" else "Dogleg",
+        "solver": SOLVER_NAMES[runs[best][0]],
+        "solvers_run": [SOLVER_NAMES[k] for k in keys],
         "jacobian": "forward-mode (jax.jacfwd)",
         "rho_dt": problem.rho_dt_method,
         "rtol": fit.rtol,
         "atol": fit.atol,
         "max_steps": fit.max_steps,
         "starts": n_starts,
-        "best_start": best,
+        "best_start": runs[best][1],
         "steps": int(steps[best]),
         "status": _status_message(code),
         "per_start": [
-            {"steps": int(st), "cost": float(c), "status": _status_message(cd)}
-            for st, c, cd in zip(steps, costs, codes)
+            {"solver": SOLVER_NAMES[k], "start": i, "steps": int(st), "cost": float(c), "status": _status_message(cd)}
+            for (k, i), st, c, cd in zip(runs, steps, costs, codes)
         ],
     }
     if code != ok_code or not np.all(np.isfinite(thetas[best])) or not math.isfinite(float(costs[best])):
         raise FitFailed(
-            f"the {solver_stats['solver']} solver did not converge from any of {n_starts} start(s): "
+            f"{' and '.join(solver_stats['solvers_run'])} did not converge from any of {n_starts} start(s): "
             f"{solver_stats['status']} after {int(steps[best])} steps (max_steps={fit.max_steps})",
             status=solver_stats["status"],
             steps=int(steps[best]),

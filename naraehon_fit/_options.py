@@ -119,7 +119,11 @@ class FitOptions(_Strict):
 
     Attributes:
         wavelength_nm: the fit grid.
-        solver: ``lm`` (Levenberg--Marquardt, default) or ``dogleg``.
+        solver: ``both`` (default: Levenberg--Marquardt and Dogleg from every start, the lowest cost kept),
+            ``lm`` or ``dogleg`` alone. Both, because neither finds the better local minimum everywhere: on the
+            shipped gunjo set LM ends at cost 103.2 and Dogleg at 109.6, on the USGS malachite series LM at
+            0.00391 and Dogleg at 0.00255, and on noise-free wide-illumination data LM stalls with beta at its
+            bound where Dogleg reaches the exact solution (BENCHMARKS.md, "fit").
         rtol, atol: the solver's relative/absolute tolerances on steps and on the cost.
         max_steps: iteration cap; hitting it is a failed fit.
         multistart: number of starts (1 = the data-driven start only; others perturb its length scale and
@@ -132,7 +136,7 @@ class FitOptions(_Strict):
     """
 
     wavelength_nm: WavelengthGrid = WavelengthGrid(start=400.0, stop=700.0, step=10.0)
-    solver: Literal["lm", "dogleg"] = "lm"
+    solver: Literal["both", "lm", "dogleg"] = "both"
     rtol: float = Field(default=1e-8, gt=0)
     atol: float = Field(default=1e-10, gt=0)
     max_steps: int = Field(default=1000, ge=1)

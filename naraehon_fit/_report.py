@@ -20,6 +20,7 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+from jaxtyping import ArrayLike, Float
 
 __all__ = ["delta_e2000", "lab_d65", "fit_document", "write_outputs", "atomic_write_bytes", "FIT_JSON_VERSION"]
 
@@ -59,9 +60,15 @@ def lab_d65(wavelength_nm: np.ndarray, reflectance: np.ndarray) -> np.ndarray:
     return colour.XYZ_to_Lab(xyz / 100.0, white)
 
 
-def delta_e2000(wavelength_nm: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """CIEDE2000 colour difference (colour-science) between reflectance spectra ``a`` and ``b`` (..., n_wl) under
-    D65 and the CIE 1931 2° observer."""
+def delta_e2000(
+    wavelength_nm: Float[ArrayLike, " n_wl"],
+    a: Float[ArrayLike, "*batch n_wl"],
+    b: Float[ArrayLike, "*batch n_wl"],
+) -> Float[np.ndarray, "*batch"]:
+    """CIEDE2000 colour difference (colour-science; dimensionless, ~1 = just noticeable) between reflectance-factor
+    spectra ``a`` and ``b`` (..., n_wl; 1 = perfect white diffuser) sampled on ``wavelength_nm`` (nm, increasing),
+    under D65 and the CIE 1931 2° observer. The spectra are interpolated linearly onto 1 nm over 360-830 nm and
+    held at their end values beyond the grid."""
     import colour
 
     return np.asarray(colour.delta_E(lab_d65(wavelength_nm, a), lab_d65(wavelength_nm, b), method="CIE 2000"))

@@ -4,7 +4,8 @@
 
 Edit the cells here, not in the .ipynb files, so that the notebooks stay reviewable as code and their outputs
 never reach git (tests/test_notebooks.py checks both: that the files match this script and that they hold no
-outputs). The notebooks use the public API of naraehon_fit; where they call a private module, the cell says so.
+outputs). The notebooks use only the public API of naraehon_fit (the test also checks that no cell imports a
+private ``naraehon_fit._*`` module): whatever a notebook needs is a library function first.
 """
 
 from __future__ import annotations
@@ -215,7 +216,7 @@ real thing run `fit-pigment --config configs/gunjo.yaml`.'''),
 cfg = nf.load_config(REPO / "configs" / "gunjo.yaml", data_root=REPO / "data" / "measurements" / "synthetic")
 measurements = cfg.load_measurements()
 # the config's options, with a coarser wavelength grid (pydantic validates the change)
-fit_options = type(cfg.fit).model_validate({**cfg.fit.model_dump(), "wavelength_nm": {"start": 400, "stop": 700, "step": 50}})
+fit_options = nf.FitOptions.model_validate({**cfg.fit.model_dump(), "wavelength_nm": {"start": 400, "stop": 700, "step": 50}})
 print(cfg.model.grain_law, "law;", len(measurements), "grains;", fit_options.wavelength_nm)'''),
         ("md", r'''
 ## The least-squares fit
@@ -292,14 +293,12 @@ for name, q in summary["quantities"].items():
     if isinstance(q["median"], (int, float)):
         print(f"  {name:14s} {q['median']:.4g}  68%: [{q['p16']:.4g}, {q['p84']:.4g}] {q['unit']}")'''),
         ("md", r'''
-The corner plot of the non-spectral parameters and of α′ and σ_t′ at a few wavelengths (written by the
-library's `write_corner`, the same figure as `fit-pigment`'s `corner.png`; a private module, see the note at
-the end).'''),
+The corner plot of the non-spectral parameters and of α′ and σ_t′ at a few wavelengths (written by
+`write_corner`, the same figure as `fit-pigment`'s `corner.png`).'''),
         ("code", r'''
 from IPython.display import Image, display
-from naraehon_fit._posterior import write_corner  # not re-exported by naraehon_fit (yet)
 
-display(Image(filename=str(write_corner(post, OUT / "corner.png"))))'''),
+display(Image(filename=str(nf.write_corner(post, OUT / "corner.png"))))'''),
         ("md", r'''
 ## The identifiability report, and what it means for a renderer
 
@@ -355,7 +354,7 @@ with warnings.catch_warnings():
     warnings.simplefilter("ignore", nf.InputWarning)  # the AVIRIS overlap and the empty last band, see the config
     cfg = nf.load_config(REPO / "configs" / "malachite_usgs.yaml")
     measurements = cfg.load_measurements()
-fit_options = type(cfg.fit).model_validate({**cfg.fit.model_dump(), "wavelength_nm": {"start": 400, "stop": 700, "step": 30}})
+fit_options = nf.FitOptions.model_validate({**cfg.fit.model_dump(), "wavelength_nm": {"start": 400, "stop": 700, "step": 30}})
 for m in measurements:
     print(f"{m.sample['label']:24s} {m.grain_size_um:6g} µm   ({m.sample.get('grain_size_note', '')})")'''),
         ("md", r'''
@@ -373,24 +372,38 @@ the specular direction, where the rough boundary matters little, so the data con
 weakly. A β at its bound (±3) means the fit pushed the roughness law as far as it may go; the Beckmann m that
 such a fit predicts for coarse grains (`roughness_m` in the export below) is then not a measured quantity.'''),
         ("code", r'''
-from naraehon_fit._report import delta_e2000  # CIEDE2000 under D65 / CIE 1931 2° (colour-science); not re-exported
-
 laws = nf.compare_laws(measurements, cfg.model, fit_options)
 print(f"{'law':12s} {'cost':>10s} {'BIC':>10s} {'params':>7s} {'median dE2000':>14s} {'max dE2000':>11s} {'steps':>6s}")
 for law, r in laws:
     if isinstance(r, nf.FitResult):
-        de = delta_e2000(r.wavelength_nm, r.model_spectra, r.problem.y)
+        de = nf.delta_e2000(r.wavelength_nm, r.model_spectra, r.problem.y)  # CIEDE2000, D65 / CIE 1931 2°
         print(f"{law:12s} {r.cost:10.4g} {r.bic:10.4g} {r.n_params:7d} {np.median(de):14.3f} {np.max(de):11.3f}"
               f" {r.solver['steps']:6d}")
     else:
         print(f"{law:12s} failed: {r}")
-best_law, best = next((l, r) for l, r in laws if isinstance(r, nf.FitResult))
-print("\nbest:", best_law)
 print("\nthe scalars of each law (value, and whether the least-squares covariance determines it):")
 for law, r in laws:
     if isinstance(r, nf.FitResult):
         print(f"  {law:11s}", "  ".join(f"{k} = {float(q.value):.4g}{'' if bool(q.determined) else ' (undetermined)'}"
                                         for k, q in r.quantities.items() if np.ndim(q.value) == 0 and not q.fixed))'''),
+        ("md", r'''
+### Which law to carry forward
+
+A BIC difference below 2 is not evidence for one model over another (Kass & Raftery 1995). Among the laws
+within 2 of the lowest BIC we carry forward, for the prediction and the export below, the first whose scalar
+parameters are all determined by the data; if there is none, the lowest-BIC law.'''),
+        ("code", r'''
+fitted = [(law, r) for law, r in laws if isinstance(r, nf.FitResult)]
+tied = [(law, r) for law, r in fitted if r.bic - fitted[0][1].bic < 2.0]
+
+
+def scalars_determined(r):
+    return all(bool(q.determined) for q in r.quantities.values() if np.ndim(q.value) == 0 and not q.fixed)
+
+
+best_law, best = next(((law, r) for law, r in tied if scalars_determined(r)), fitted[0])
+print("lowest BIC:", fitted[0][0], "| within dBIC < 2:",
+      ", ".join(f"{law} ({r.bic - fitted[0][1].bic:+.1f})" for law, r in tied), "| carried forward:", best_law)'''),
         ("code", r'''
 fig, axes = plt.subplots(1, len(laws), figsize=(4.2 * len(laws), 3.4), sharey=True)
 for ax, (law, r) in zip(axes, laws):
@@ -410,7 +423,7 @@ fig.tight_layout()'''),
         ("md", r'''
 ## Predicting a grain that was never measured
 
-Iwa-enogu are sold by grain number; Table 1 gives the mean size of #7–#14. The best law predicts the spectrum
+Iwa-enogu are sold by grain number; Table 1 gives the mean size of #7–#14. The law carried forward predicts the spectrum
 of any size: here #9 (50 µm) and #12 (10 µm), which fall between the measured fractions. `predict` accepts a
 `FitResult`, a `FittedModel` or a `fit.json` path.'''),
         ("code", r'''
@@ -431,25 +444,20 @@ fig.tight_layout()'''),
         ("md", r'''
 ## Exporting a library for renderers
 
-`fit-pigment` writes `fit.json`; `fit-pigment export` turns fits into the JSON parameter library, renderer files
-and OpenEXR tables. A scene file says what is needed, so only that is computed: here the malachite at its
-measured fractions plus grains #9 and #12, RGB colour, and the swatch previews. The fit document is written
-with the same functions `fit-pigment` uses (private ones: the note at the end).'''),
+`save_fit` writes the `fit.json` (and `fit.png`) that `fit-pigment` writes, here with the law comparison in it;
+`export` is `fit-pigment export`: fits into the JSON parameter library, renderer files and OpenEXR tables. A
+scene file says what is needed, so only that is computed: here the malachite at its measured fractions plus
+grains #9 and #12, RGB colour, and the swatch previews.'''),
         ("code", r'''
-from naraehon_fit._cli import main as fit_pigment  # the `fit-pigment` command's entry point, in-process
-from naraehon_fit._report import fit_document, write_outputs  # what `fit-pigment` writes fit.json with
-
-fit_dir = OUT / "malachite"
-write_outputs(fit_dir, fit_document(best, config_path=str(cfg.path), config_sha256=cfg.sha256), png=None)
+fit_json = nf.save_fit(best, OUT / "malachite", comparison=laws, config_path=cfg.path)
+print("wrote", fit_json)
 scene = OUT / "scene.yaml"
 scene.write_text(
     f"renderer: exr\ncolour: rgb\ntables: [swatches]\n"
     f"pigments:\n  - name: {cfg.pigment}\n    grain_sizes_um: [2.5, 19.2, 136, 548]\n    grains: [9, 12]\n"
 )
-status = fit_pigment(["export", "--fit", str(fit_dir / "fit.json"), "--format", "exr", "--scene", str(scene),
-                      "--out", str(OUT / "export"), "--quiet"])
-print("exit status", status)
-print(sorted(p.name for p in (OUT / "export").rglob("*") if p.is_file()))'''),
+written = nf.export(fit_json, OUT / "export", format="exr", scene=scene)
+print(sorted(p.name for p in written))'''),
         ("code", r'''
 from naraehon_fit import library
 
@@ -481,9 +489,9 @@ fig.tight_layout()'''),
         ("md", r'''
 ## Notes
 
-* Private modules used above, for want of a public function: `naraehon_fit._report.delta_e2000`,
-  `fit_document` / `write_outputs` (writing a `fit.json` from a `FitResult` without the command line) and
-  `naraehon_fit._cli.main` (the `fit-pigment` entry point, to export in-process).
+* Everything above is the public API of `naraehon_fit` (`compare_laws`, `delta_e2000`, `predict`, `save_fit`,
+  `export`, `library.load`); `save_fit` and `export` are what the `fit-pigment` and `fit-pigment export`
+  commands call, so the files are the same as the command line's.
 * The fits here use a 30 nm grid; `fit-pigment --config configs/malachite_usgs.yaml --compare-laws` fits the
   config's 10 nm grid.'''),
     ]

@@ -6,7 +6,10 @@ The kernel gets MPLBACKEND=Agg, NARAEHON_REPO (this checkout), NARAEHON_DATA (th
 conftest.py) and NARAEHON_NOTEBOOK_OUT (a temporary folder). JAX's persistent compilation cache is the one
 ``fit-pigment`` uses (``$NARAEHON_FIT_CACHE_DIR``, default ``~/.cache/naraehon_fit/jax``; ``off`` disables it).
 Each cell has a timeout of ``$NARAEHON_NOTEBOOK_TIMEOUT_S`` seconds (default 300: a guard against a hang, not a
-timing; the runtimes are recorded in the lead's notes, the budget being 3 minutes for all three).
+timing; the runtimes are measured outside the tests, the budget being 3 minutes for all three). The execution
+tests are part of ``make test`` (not marked slow).
+
+The notebooks use only the public API: no cell, code or text, names a private ``naraehon_fit._*`` module.
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ from __future__ import annotations
 import json
 import os
 import pathlib
+import re
 import shutil
 import subprocess
 import sys
@@ -93,6 +97,26 @@ def test_notebook_matches_its_generator(name):
     )
 
 
+# a private module or name of the package: naraehon_fit._x / nf._x / `from naraehon_fit import _x` (dunders such as
+# nf.__file__ are fine)
+_PRIVATE = re.compile(r"naraehon_fit\._[A-Za-z]|\bnf\._[A-Za-z]|from\s+naraehon_fit\S*\s+import\s+\(?\s*_[A-Za-z]")
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_notebook_uses_only_the_public_api(name):
+    nb = nbformat.read(NB_DIR / name, as_version=4)
+    hits = [f"cell {i}: {m.group(0)!r}" for i, cell in enumerate(nb.cells) for m in _PRIVATE.finditer(cell.source)]
+    assert hits == [], f"{name} names private modules: {hits}"
+
+
+def test_the_private_api_check_can_fail():
+    for src in ("from naraehon_fit._report import delta_e2000", "import naraehon_fit._cli", "nf._report.x",
+                "from naraehon_fit import _export", "`naraehon_fit._cli.main`"):
+        assert _PRIVATE.search(src), src
+    for src in ("nf.__file__", "from naraehon_fit import synth", "nf.save_fit(result, OUT)", "naraehon_fit.library"):
+        assert not _PRIVATE.search(src), src
+
+
 def _jax_cache_dir() -> str | None:
     d = os.environ.get("NARAEHON_FIT_CACHE_DIR")
     if d is not None and d.strip().lower() in ("", "off", "none", "0"):
@@ -112,7 +136,6 @@ def _errors(nb) -> list[str]:
     return out
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("name", NAMES)
 def test_notebook_runs_from_a_clean_kernel(name, tmp_path, monkeypatch):
     nbclient = pytest.importorskip("nbclient")
