@@ -1,8 +1,10 @@
-"""Benchmarks of the export (issue 6): scene-driven vs export-everything, and the Mitsuba-vs-dipole table.
+"""Benchmarks of the export (issue 6): scene-driven vs export-everything, and the Mitsuba-vs-model tables.
 
     python benchmarks/bench_export.py                 # export timings, medians of 5 runs (in-process, warm)
     python benchmarks/bench_export.py --mitsuba-table # Mitsuba 3 path tracing vs the dipole across albedo
-    python benchmarks/bench_export.py --smoke         # one quick run of each export path (run by the tests)
+    python benchmarks/bench_export.py --roughplastic-table --spp 4 --size 4
+                                                      # the roughplastic export vs the model over albedo and m
+    python benchmarks/bench_export.py --smoke         # one quick scene-driven export (run by the tests)
 
 Data: fit.json-shaped files holding the SYNTHETIC truth of naraehon_fit.synth (tests/_export_fixtures.py) for
 the four synthetic series, 16 wavelengths (400-700 nm, 20 nm): a library of 4 pigments, 19 grains.
@@ -42,15 +44,15 @@ def _everything(fits, out):
     return n
 
 
-def _scene_driven(fits, out):
+def _scene_driven(fits, out, pigments=None):
     from naraehon_fit._export import export
     from naraehon_fit._library import GrainRequest
     from naraehon_fit._scene import Scene
 
-    scene = Scene(renderer="mitsuba", colour="spectral",
-                  pigments={"gunjo-artificial-synthetic": (GrainRequest(9), GrainRequest(14)),
-                            "rokusho-natural-synthetic": (GrainRequest(14),)},
-                  tables=("swatches",))
+    if pigments is None:
+        pigments = {"gunjo-artificial-synthetic": (GrainRequest(9), GrainRequest(14)),
+                    "rokusho-natural-synthetic": (GrainRequest(14),)}
+    scene = Scene(renderer="mitsuba", colour="spectral", pigments=pigments, tables=("swatches",))
     return len(export(fits, os.path.join(out, "scene"), scene=scene))
 
 
@@ -76,13 +78,31 @@ def bench_export(runs: int) -> None:
     print(f"saving: {res['everything'][0] / res['scene-driven'][0]:.1f}x")
 
 
-GRAY_XML = """<scene version="3.0.0">
-  <medium type="homogeneous" id="gray_medium"><rgb name="albedo" value="{a}"/><rgb name="sigma_t" value="1"/>
-    <phase type="isotropic"/></medium>
-  <bsdf type="roughdielectric" id="gray_boundary"><string name="distribution" value="beckmann"/>
-    <float name="alpha" value="{m}"/><float name="int_ior" value="{eta}"/><float name="ext_ior" value="1"/></bsdf>
-</scene>
-"""
+def gray_materials(directory: str, albedo: float, m: float, eta: float) -> tuple[str, str]:
+    """A gray medium (sigma_t = 1 per scene unit, reduced albedo ``albedo``) under a Beckmann-m boundary of index
+    ``eta``, written by the exporter itself (``_renderers.write_mitsuba``, RGB mode): its ``_medium``,
+    ``_boundary`` and ``_plastic`` (roughplastic: diffuse_reflectance = R(albedo) x tbar). R and tbar come from
+    the same functions the library uses (dipole_total, rho_dt_hemispherical_average). Returns (xml, id)."""
+    from naraehon_fit._library import SCHEMA_ID, SCHEMA_VERSION
+    from naraehon_fit._renderers import material_id, write_mitsuba
+    from naraehon_fit.optics import dipole_total, rho_dt_hemispherical_average
+
+    total = float(dipole_total(1.0 - albedo, albedo, eta))
+    tbar = float(rho_dt_hemispherical_average(m, eta, "unit"))
+    rgb = {"albedo": [albedo] * 3, "sigma_t_mm": [1.0] * 3, "total_diffuse_reflectance": [total] * 3,
+           "eta": eta}
+    grain = {"grain": None, "grain_size_um": 1.0, "roughness_m": m, "eta": eta, "hemispherical_transmittance": tbar,
+             "rgb": rgb}
+    doc = {"schema": SCHEMA_ID, "schema_version": SCHEMA_VERSION, "colour_mode": "rgb",
+           "generator": {"version": "benchmark", "created_utc": "-"},
+           "pigments": [{"name": "gray", "grains": [grain]}]}
+    os.makedirs(directory, exist_ok=True)
+    (path,) = write_mitsuba(doc, directory, "rgb")
+    return path, material_id("gray", grain)
+
+
+#: the sweep of both tables: reduced albedo a' (the tests' channels fall in 0.3-0.995)
+ALBEDOS = (0.3, 0.5, 0.7, 0.8, 0.9, 0.95, 0.98, 0.99, 0.995)
 
 
 def mitsuba_table(spp: int, size: int, eta: float = 1.73, m: float = 0.2) -> None:
@@ -99,22 +119,66 @@ def mitsuba_table(spp: int, size: int, eta: float = 1.73, m: float = 0.2) -> Non
     print("| albedo a' | Mitsuba RF | +-1 s.e. | dipole RF | dipole/Mitsuba - 1 |")
     print("|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as tmp:
-        for a in (0.3, 0.5, 0.7, 0.8, 0.9, 0.95, 0.98, 0.99, 0.995):
-            path = os.path.join(tmp, f"gray{a}.xml")
-            with open(path, "w") as fh:
-                fh.write(GRAY_XML.format(a=a, m=m, eta=eta))
+        for a in ALBEDOS:
+            path, mid = gray_materials(os.path.join(tmp, f"a{a}"), a, m, eta)
             t = time.perf_counter()
-            mean, se = render_reflectance_factor(slab_scene_xml(path, "gray", spp=spp, size=size, thickness_mm=60.0), 45.0)
+            mean, se = render_reflectance_factor(slab_scene_xml(path, mid, spp=spp, size=size, thickness_mm=60.0), 45.0)
             model = float(nf.reflectance_factor(geom, 1.0 - a, a, eta, m))
             r = float(mean.mean())
             s = float(se.mean()) / math.sqrt(3.0)
             print(f"| {a} | {r:.4f} | {s:.4f} | {model:.4f} | {model / r - 1:+.3f} |   ({time.perf_counter() - t:.0f} s)")
 
 
+#: roughness sweep of the roughplastic table (the tested grain has m = 0.2)
+PLASTIC_ROUGHNESS = (0.05, 0.1, 0.2, 0.3, 0.5)
+
+
+def roughplastic_table(spp: int, size: int, eta: float = 1.73, incidence_deg: float = 45.0,
+                       view_deg: float = 0.0) -> None:
+    """The exported ``roughplastic`` surface (nonlinear=false, diffuse_reflectance = R tbar) rendered by Mitsuba
+    on a flat slab under a distant light vs the model's reflectance_factor (rough boundary + dipole, wide
+    illumination), over albedo a' and Beckmann m, at the measurement geometry. A flat surface under a delta light
+    has no Monte Carlo noise beyond float rounding (each sample evaluates the same BSDF value): the s.e. column
+    shows it. Prints roughplastic/model - 1 per (m, a') and its maximum |.| per m."""
+    import mitsuba as mi
+    import numpy as np
+
+    mi.set_variant("scalar_rgb")
+    import naraehon_fit as nf
+    from mitsuba_slab import render_reflectance_factor, slab_scene_xml
+
+    geom = nf.Geometry(incidence_deg, view_deg, 180.0, None)
+    print(f"Mitsuba {mi.__version__} scalar_rgb, roughplastic (Beckmann, nonlinear=false), {size}x{size} px x "
+          f"{spp} spp; eta={eta}, {incidence_deg:g} deg incidence, {view_deg:g} deg view; model: reflectance_factor, "
+          "wide illumination")
+    print("| Beckmann m | albedo a' | Mitsuba RF | +-1 s.e. | model RF | roughplastic/model - 1 |")
+    print("|---|---|---|---|---|---|")
+    worst = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for m in PLASTIC_ROUGHNESS:
+            for a in ALBEDOS:
+                path, mid = gray_materials(os.path.join(tmp, f"m{m}a{a}"), a, m, eta)
+                xml = slab_scene_xml(path, mid, kind="plastic", incidence_deg=incidence_deg, view_deg=view_deg,
+                                     spp=spp, size=size)
+                mean, se = render_reflectance_factor(xml, incidence_deg)
+                model = float(nf.reflectance_factor(geom, 1.0 - a, a, eta, m))
+                r = float(mean.mean())
+                s = float(np.sqrt(np.sum(se**2))) / 3.0
+                rel = r / model - 1.0
+                worst[m] = max(worst.get(m, 0.0), abs(rel))
+                print(f"| {m} | {a} | {r:.5f} | {s:.1e} | {model:.5f} | {rel:+.4f} |")
+    print()
+    print("| Beckmann m | max over a' of abs(roughplastic/model - 1) |")
+    print("|---|---|")
+    for m, w in worst.items():
+        print(f"| {m} | {w:.4f} |")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--smoke", action="store_true")
     ap.add_argument("--mitsuba-table", action="store_true")
+    ap.add_argument("--roughplastic-table", action="store_true")
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--spp", type=int, default=1024)
     ap.add_argument("--size", type=int, default=16)
@@ -122,10 +186,18 @@ def main(argv=None) -> int:
     if args.mitsuba_table:
         mitsuba_table(args.spp, args.size)
         return 0
+    if args.roughplastic_table:
+        roughplastic_table(args.spp, args.size)
+        return 0
     if args.smoke:
         with tempfile.TemporaryDirectory() as tmp:
-            fits = _fits(tmp)[:2]
-            n = _scene_driven(fits[:1] + [f for f in _fits(tmp) if "rokusho" in f], os.path.join(tmp, "s"))
+            from naraehon_fit._library import GrainRequest
+            import _export_fixtures as fx
+
+            # one pigment (the scene of the benchmark, less rokusho): the pipeline, not a figure
+            fit = fx.write_truth_fit(os.path.join(tmp, PIGMENTS[0]), pigment=PIGMENTS[0])
+            n = _scene_driven([fit], os.path.join(tmp, "s"),
+                              {"gunjo-artificial-synthetic": (GrainRequest(9), GrainRequest(14))})
             print(f"smoke: scene-driven export wrote {n} files")
         return 0
     bench_export(args.runs)

@@ -9,9 +9,10 @@ is computed: its pigments and grains, one colour mode, the tables it names.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 from ._errors import InputError
 
@@ -27,9 +28,14 @@ def export(
     fmt: str | None = None,
     scene=None,
     colour: str | None = None,
+    progress: Callable[[str, int, int], None] | None = None,
 ) -> list[str]:
     """Export fits; returns the files written. ``scene`` is a :class:`~naraehon_fit._scene.Scene` or None
-    (everything: all pigments, their measured grains, both colour modes for json, all tables for exr)."""
+    (everything: all pigments, their measured grains, both colour modes for json, all tables for exr).
+
+    ``progress(message, done, total)`` is called before each step (one per pigment computed, one per file
+    written; ``total`` is first the number of pigments plus the files known before the library exists, and
+    grows to the exact count once it does)."""
     from ._geometry import Geometry
     from ._library import _pigment_name, _read_fit_doc, build_library, write_library
     from ._scene import FORMATS, TABLES, Scene
@@ -46,34 +52,44 @@ def export(
         colour = "both"  # the profile is per RGB channel
     if not fit_paths:
         raise InputError("give at least one --fit DIR/fit.json", key="--fit")
+    names = [_pigment_name(_read_fit_doc(p), p) for p in fit_paths]
     if scene.pigments is not None:
-        names = {_pigment_name(_read_fit_doc(p), p) for p in fit_paths}
-        missing = sorted(set(scene.pigments) - names)
+        missing = sorted(set(scene.pigments) - set(names))
         if missing:
             raise InputError(f"the scene names pigment(s) {', '.join(missing)} that no --fit provides "
                              f"(fits: {', '.join(sorted(names))})", key="pigments")
-    doc = build_library(list(fit_paths), grains=scene.pigments, colour=colour)
-    written: list[str] = []
+    n_pigments = len(names) if scene.pigments is None else sum(1 for n in names if n in scene.pigments)
+    step = [0]
+    total = [n_pigments + 1 + (fmt in ("pbrt", "mitsuba", "blender"))]
+
+    def say(msg: str) -> None:
+        if progress is not None:
+            progress(msg, step[0], total[0])
+        step[0] += 1
+
+    doc = build_library(list(fit_paths), grains=scene.pigments, colour=colour, progress=say)
     if fmt == "json":
-        written.append(write_library(doc, out))
         out_dir = os.path.dirname(os.path.abspath(out))
+        lib_path = out
     else:
         out_dir = out
         if os.path.exists(out_dir) and not os.path.isdir(out_dir):
             raise InputError(f"--out must be a folder for --format {fmt}", key="--out", file=out_dir)
-        os.makedirs(out_dir, exist_ok=True)
-        written.append(write_library(doc, os.path.join(out_dir, "library.json")))
-        from . import _renderers
+        lib_path = os.path.join(out_dir, "library.json")
+    # the plan: (message, writer) per file or group of files, so that the progress total is exact
+    from . import _renderers
 
-        if fmt == "pbrt":
-            written += _renderers.write_pbrt(doc, out_dir, "rgb" if colour == "rgb" else "spectral")
-        elif fmt == "mitsuba":
-            written += _renderers.write_mitsuba(doc, out_dir, "rgb" if colour == "rgb" else "spectral")
-        elif fmt == "blender":
-            written += _renderers.write_blender(doc, out_dir)
+    tasks: list[tuple[str, Callable[[], list[str]]]] = [("library", lambda: [write_library(doc, lib_path)])]
+    if fmt == "pbrt":
+        mode = "rgb" if colour == "rgb" else "spectral"
+        tasks.append(("pbrt-v4 materials", lambda: _renderers.write_pbrt(doc, out_dir, mode)))
+    elif fmt == "mitsuba":
+        mode = "rgb" if colour == "rgb" else "spectral"
+        tasks.append(("Mitsuba 3 materials", lambda: _renderers.write_mitsuba(doc, out_dir, mode)))
+    elif fmt == "blender":
+        tasks.append(("Blender Cycles materials", lambda: _renderers.write_blender(doc, out_dir)))
     if tables:
         from . import _exr
-        from ._renderers import material_id
 
         tdir = out_dir if fmt != "json" else os.path.join(out_dir, "tables")
         if "rho_dt_lut" in tables:
@@ -86,21 +102,31 @@ def export(
                     if key in done:
                         continue
                     done.add(key)
-                    written.append(_exr.write_rho_dt_lut(os.path.join(tdir, f"rho_dt_eta{eta:.4f}.exr"), eta,
-                                                         normalization=p["beckmann_normalization"]))
+                    path = os.path.join(tdir, f"rho_dt_eta{eta:.4f}.exr")
+                    tasks.append((f"rho_dt table, eta {eta:.4f}",
+                                  lambda path=path, eta=eta, n=p["beckmann_normalization"]:
+                                  [_exr.write_rho_dt_lut(path, eta, normalization=n)]))
         if "profile" in tables:
             for p in doc["pigments"]:
                 for g in p["grains"]:
-                    written.append(_exr.write_profile(os.path.join(tdir, f"profile_{material_id(p['name'], g)}.exr"),
-                                                      g["rgb"]))
+                    mid = _renderers.material_id(p["name"], g)
+                    tasks.append((f"R_d(r) profile, {mid}",
+                                  lambda path=os.path.join(tdir, f"profile_{mid}.exr"), rgb=g["rgb"]:
+                                  [_exr.write_profile(path, rgb)]))
         if "swatches" in tables and doc["pigments"]:
             gd = scene.swatch_geometry
-            if gd is not None:
-                geom = Geometry(**gd)
-            else:
-                geom = Geometry(**doc["pigments"][0]["measurement_geometry"])
-            written += list(_exr.write_swatches(os.path.join(tdir, "swatches.exr"),
-                                                os.path.join(tdir, "swatches.png"), doc, geom))
+            geom = Geometry(**gd) if gd is not None else Geometry(**doc["pigments"][0]["measurement_geometry"])
+            tasks.append(("swatches", lambda: list(_exr.write_swatches(
+                os.path.join(tdir, "swatches.exr"), os.path.join(tdir, "swatches.png"), doc, geom))))
+    total[0] = n_pigments + len(tasks)
+    if fmt != "json":
+        os.makedirs(out_dir, exist_ok=True)
+    written: list[str] = []
+    for msg, run in tasks:
+        say(msg)
+        written += run()
+    if progress is not None:
+        progress("done", step[0], total[0])
     return written
 
 
@@ -114,7 +140,7 @@ def export_main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--scene", default=None, help="scene YAML: pigments/grains used, renderer, colour, tables")
     ap.add_argument("--colour", choices=("spectral", "rgb", "both"), default=None, help="override the colour mode")
     ap.add_argument("--out", required=True, help="output file (json) or folder (other formats)")
-    ap.add_argument("--quiet", action="store_true")
+    ap.add_argument("--quiet", action="store_true", help="no progress display and no list of the files written")
     try:
         args = ap.parse_args(argv)
     except SystemExit as e:
@@ -123,7 +149,8 @@ def export_main(argv: Sequence[str] | None = None) -> int:
         from ._scene import load_scene
 
         scene = load_scene(args.scene) if args.scene else None
-        written = export(args.fit, args.out, fmt=args.format, scene=scene, colour=args.colour)
+        with _progress_display(args.quiet) as progress:
+            written = export(args.fit, args.out, fmt=args.format, scene=scene, colour=args.colour, progress=progress)
     except InputError as e:
         print(f"fit-pigment export: error: {e}", file=sys.stderr)
         return 2
@@ -131,3 +158,23 @@ def export_main(argv: Sequence[str] | None = None) -> int:
         for w in written:
             print(w)
     return 0
+
+
+@contextlib.contextmanager
+def _progress_display(quiet: bool):
+    """A rich progress bar on stderr (step message, done/total, elapsed) for :func:`export`'s ``progress``
+    callback; yields None (no display) when ``quiet``. The bar stays on screen when the export ends."""
+    if quiet:
+        yield None
+        return
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
+    with Progress(SpinnerColumn(), TextColumn("export: {task.description}"), BarColumn(), MofNCompleteColumn(),
+                  TimeElapsedColumn(), console=Console(stderr=True)) as bar:
+        task = bar.add_task("reading fits", total=None)
+
+        def progress(msg: str, done: int, total: int) -> None:
+            bar.update(task, description=msg, completed=done, total=total)
+
+        yield progress

@@ -36,7 +36,7 @@ import hashlib
 import json
 import math
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from importlib import resources
 from typing import Any
 
@@ -74,7 +74,8 @@ CONVENTIONS = {
     "CIELAB with the D65 white of the CIE 1931 2° observer",
     "uncertainty": "'sigma' is the least-squares 1 sigma (SVD pseudo-inverse of the Jacobian); null where the "
     "data do not determine a quantity ('determined' false). 'posterior' holds the fit's posterior percentiles "
-    "when it has them",
+    "(median, p16, p84, p2.5, p97.5, in the parameter's unit; ess) when it has them, and whether its chain "
+    "met the convergence rule ('chain_converged')",
 }
 
 
@@ -160,8 +161,11 @@ def _finite_or_none(x):
 
 
 def _parameters(doc: dict) -> dict:
+    # fit.json's "posterior" is PosteriorResult.to_json(): per quantity (physical units) the median, p16, p84,
+    # p2.5, p97.5 and ess under "quantities"; "converged" is the chain's stopping rule
     post = doc.get("posterior") if isinstance(doc.get("posterior"), dict) else {}
-    post_params = post.get("parameters", post) if isinstance(post, dict) else {}
+    post_params = post.get("quantities") if isinstance(post.get("quantities"), dict) else {}
+    post_converged = bool(post.get("converged", False))
     out = {}
     for name, q in doc.get("parameters", {}).items():
         if not isinstance(q, dict) or "value" not in q:
@@ -174,8 +178,10 @@ def _parameters(doc: dict) -> dict:
             "fixed": bool(q.get("fixed", False)),
             "uncertainty_source": "least_squares_1sigma",
         }
-        if isinstance(post_params, dict) and isinstance(post_params.get(name), dict):
-            entry["posterior"] = _finite_or_none(post_params[name])
+        pq = post_params.get(name)
+        if isinstance(pq, dict) and not entry["fixed"]:
+            entry["posterior"] = {k: _finite_or_none(v) for k, v in pq.items() if k != "description"}
+            entry["posterior"]["chain_converged"] = post_converged
             entry["uncertainty_source"] = "posterior"
         out[name] = entry
     return out
@@ -409,11 +415,14 @@ def _pigment_entry(path: str, grains: Sequence[GrainRequest] | None, colour: str
     params = _parameters(doc)
     entries = _grain_entries(fm, reqs, measured_sizes, colour)
     prov = doc.get("provenance", {})
+    # fit-pigment records synthetic input in provenance.synthetic (from the measurements' sample metadata)
+    synthetic = (bool(doc.get("synthetic", False)) or (isinstance(prov, dict) and bool(prov.get("synthetic")))
+                 or "synthetic" in _pigment_name(doc, path).lower())
     return {
         "name": _pigment_name(doc, path),
         "source_fit": {"path": os.path.abspath(path), "sha256": _sha256(path)},
         "fit_provenance": prov if isinstance(prov, dict) else {"value": prov},
-        "synthetic": bool(doc.get("synthetic", False)) or "synthetic" in _pigment_name(doc, path).lower(),
+        "synthetic": synthetic,
         "grain_law": fm.grain_law,
         "d_ref_um": fm.d_ref_um,
         "beckmann_normalization": fm.normalization,
@@ -436,6 +445,7 @@ def build_library(
     *,
     grains: dict[str, Sequence[GrainRequest]] | None = None,
     colour: str = "both",
+    progress: Callable[[str], None] | None = None,
 ) -> dict:
     """The library document for ``fit_paths`` (validated).
 
@@ -444,21 +454,21 @@ def build_library(
         grains: pigment name -> the grains to export (default: the measured grains of each fit). Pigments not
             named are skipped when ``grains`` is given.
         colour: ``"spectral"``, ``"rgb"`` or ``"both"`` (which per-grain blocks to compute).
+        progress: called with a short message before each pigment is computed (the command's progress display).
     """
     if colour not in ("spectral", "rgb", "both"):
         raise InputError(f"colour mode {colour!r}: valid values are 'spectral', 'rgb' and 'both'", key="colour")
     from . import __version__
 
+    say = progress or (lambda msg: None)
     pigments = []
     for p in fit_paths:
         p = os.fspath(p)
-        if grains is not None:
-            name = _pigment_name(_read_fit_doc(p), p)
-            if name not in grains:
-                continue
-            pigments.append(_pigment_entry(p, grains[name], colour))
-        else:
-            pigments.append(_pigment_entry(p, None, colour))
+        name = _pigment_name(_read_fit_doc(p), p)
+        if grains is not None and name not in grains:
+            continue
+        say(f"pigment {name}")
+        pigments.append(_pigment_entry(p, None if grains is None else grains[name], colour))
     doc = {
         "schema": SCHEMA_ID,
         "schema_version": SCHEMA_VERSION,

@@ -15,7 +15,9 @@ Approximations, per renderer (also written into the files):
 * Mitsuba 3 ``roughplastic``: a surface model, diffuse_reflectance = R t̄ with R the (darkened) total diffuse
   reflectance and t̄ = 2∫rho_dt(µ)µdµ. Mitsuba's diffuse lobe (nonlinear = false) is
   t_i t_o diffuse / (η²(1 - F_int)), which equals the model's rho_dt(i) rho_dt(o) R when 1 - F_int = t̄/η²
-  (exact for a smooth interface; Mitsuba computes its own F_int: 7-9 % lower here). No lateral transport.
+  (exact for a smooth interface). Mitsuba uses its own Smith-masked rough transmittances and F_int: rendered,
+  it is below the model by 4-9 % for m <= 0.2 and by up to ~29 % at m = 0.5 (BENCHMARKS.md, "export", the
+  roughplastic table). No lateral transport.
 * Blender Cycles Principled BSDF (random walk): Base Color is Cycles' multiple-scattering albedo A, from which
   Cycles derives the single-scattering albedo with a fitted map; the export inverts that map (at anisotropy
   0) so that Cycles' medium has the library's albedo, and Subsurface Radius is the mean free path 1/sigma_t.
@@ -78,7 +80,23 @@ def _header_lines(doc: dict, colour: str) -> list[str]:
 # --- pbrt-v4 -----------------------------------------------------------------------------------------------
 
 
+#: the wavelength range spectral renderers sample (pbrt-v4 and Mitsuba 3: 360-830 nm), nm
+RENDER_RANGE_NM = (360.0, 830.0)
+
+
+def _held_ends(wl, v) -> tuple[list[float], list[float]]:
+    """The spectrum (wl, v) extended to RENDER_RANGE_NM by holding its end values: pbrt-v4's piecewise-linear
+    and Mitsuba's irregular spectra are 0 outside their points, which would remove the medium there."""
+    wl, v = [float(x) for x in wl], [float(x) for x in v]
+    if wl[0] > RENDER_RANGE_NM[0]:
+        wl, v = [RENDER_RANGE_NM[0]] + wl, [v[0]] + v
+    if wl[-1] < RENDER_RANGE_NM[1]:
+        wl, v = wl + [RENDER_RANGE_NM[1]], v + [v[-1]]
+    return wl, v
+
+
 def _pbrt_spectrum(wl, v) -> str:
+    wl, v = _held_ends(wl, v)
     return "[ " + " ".join(f"{a:g} {b:.9g}" for a, b in zip(wl, v)) + " ]"
 
 
@@ -89,6 +107,8 @@ def write_pbrt(doc: dict, out_dir: str, colour: str = "spectral") -> list[str]:
         "# pbrt-v4 'subsurface': boundary is Trowbridge-Reitz (GGX), NOT Beckmann: roughness = Beckmann m of the",
         "# fit (approximation: same width parameter, heavier tails); remaproughness false so m is used as alpha.",
         "# pbrt tabulates photon-beam diffusion, not the Jensen dipole of the fit: expect differences at low albedo.",
+        "# Spectra are (wavelength nm, value) pairs, held constant from the fit grid's ends to 360 and 830 nm",
+        "# (pbrt's sampled range; its piecewise-linear spectra are 0 outside their points).",
         "",
     ]
     for p, g, mid in _materials(doc):
@@ -124,12 +144,7 @@ def write_pbrt(doc: dict, out_dir: str, colour: str = "spectral") -> list[str]:
 
 
 def _mi_spectrum(name: str, wl, v) -> str:
-    # Mitsuba samples 360-830 nm and an irregular spectrum is 0 outside its points: hold the end values
-    wl, v = list(wl), list(v)
-    if wl[0] > 360.0:
-        wl, v = [360.0] + wl, [v[0]] + v
-    if wl[-1] < 830.0:
-        wl, v = wl + [830.0], v + [v[-1]]
+    wl, v = _held_ends(wl, v)
     return f'<spectrum name="{name}" value="' + ", ".join(f"{a:g}:{b:.9g}" for a, b in zip(wl, v)) + '"/>'
 
 
@@ -149,7 +164,9 @@ def write_mitsuba(doc: dict, out_dir: str, colour: str = "spectral") -> list[str
         "  Approximations: roughdielectric uses Smith masking, not the V-cavity G of the fit; Beckmann alpha = m.",
         "  The path tracer solves the transport that the fit's dipole approximates: see BENCHMARKS.md ('export').",
         "  roughplastic: diffuse_reflectance = R * tbar (R the total diffuse reflectance of the medium,",
-        "  tbar = 2 int rho_dt(mu) mu dmu), nonlinear=false, so that its diffuse lobe is about rho_dt(i) rho_dt(o) R.",
+        "  tbar = 2 int rho_dt(mu) mu dmu), nonlinear=false, so that its diffuse lobe is about rho_dt(i) rho_dt(o) R;",
+        "  with Mitsuba's own rough transmittances it renders 4-9 % below the model for m <= 0.2, up to ~29 % at",
+        "  m = 0.5 (BENCHMARKS.md, 'export'): prefer the medium for rough, bright grains.",
         "  Spectra are held constant from the fit grid's ends to 360 and 830 nm (Mitsuba's sampled range).",
         "-->",
         '<scene version="3.0.0">',

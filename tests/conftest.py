@@ -29,3 +29,15 @@ def shared_data() -> pathlib.Path:
     if not path.is_dir():
         pytest.fail(f"shared data folder not found at {path}; set NARAEHON_SHARED to the folder holding data/")
     return path
+
+
+@pytest.fixture(scope="session")
+def real_export(tmp_path_factory) -> dict:
+    """A real (small) fit of SYNTHETIC spectra written as fit-pigment writes it, exported in every format and
+    from a scene (tests/_export_fixtures.py: run_real_export); shared by the export tests, and computed once per
+    run also under xdist (the workers share pytest's base temporary folder)."""
+    import _export_fixtures
+
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        return _export_fixtures.shared_real_export(tmp_path_factory.getbasetemp().parent)
+    return _export_fixtures.run_real_export(tmp_path_factory.mktemp("real_export"))
