@@ -55,9 +55,21 @@ measurements:
     label: "HS254.4B 250-1200 um"
     grain_size_um: 548
     grain_size_note: "fraction 250-1200 um; geometric mean of the bounds"
+# Model choices, each justified by the data (BIC over the shared-parameter fit; BENCHMARKS.md, "fit"):
+# - eta_model: cauchy. Malachite is dispersive; a scalar eta costs 0.00255 -> 0.00098 in cost (BIC -1064 -> -1178
+#   with the other choices below). eta_bounds.hi = 2.3 keeps A + B/lambda^2 <= 2.93 on the grid (B < 0.1 um^2), inside
+#   the [1, 3] domain of the tabulated rho_dt, so the fit uses the table.
+# - d_ref_um: 136, the middle of the series in log size. Under the scattering law d_ref is only the point where
+#   sigma_s'_ref and m_ref are quoted (a reparametrisation); with d_ref at the finest fraction (2.5 um) the fitted
+#   roughness there lies far beyond m_ref_bounds (m ~ 50: the fines' boundary is effectively fully diffuse) and
+#   the fit stops at the bound. Under the paper/power laws (--compare-laws) d_ref is part of the model (MODEL.md
+#   note 4): their darkening factor (d_ref/d)^k then exceeds 1 for the finer fractions.
 model:
   grain_law: scattering
   beckmann_normalization: unit
+  eta_model: cauchy
+  eta_bounds: {lo: 1.0, hi: 2.3}
+  d_ref_um: 136
 fit:
   wavelength_nm: {start: 400, stop: 700, step: 10}
 output: ../out/malachite-usgs-hs254
