@@ -154,7 +154,14 @@ def swatch_colours(library_doc: dict, geometry, selection: Sequence[tuple[str, d
 
     import jax
 
-    rf_fn = jax.jit(reflectance_factor, static_argnames=("geometry", "normalization"))
+    from ._model import resolve_rho_dt_method
+
+    rf_fn = jax.jit(reflectance_factor, static_argnames=("geometry", "normalization", "rho_dt_method"))
+
+    def method(eta) -> str:
+        e = np.asarray(eta, dtype=np.float64)
+        return resolve_rho_dt_method("auto", [geometry], (float(e.min()), float(e.max())))
+
     labels, cols = [], []
     for p in library_doc["pigments"]:
         wl = np.asarray(p["wavelength_nm"])
@@ -163,13 +170,15 @@ def swatch_colours(library_doc: dict, geometry, selection: Sequence[tuple[str, d
             if "spectral" in g:
                 ra = np.asarray(g["spectral"]["render"]["albedo"])
                 rf = np.asarray(rf_fn(geometry, jnp.asarray(1.0 - ra), jnp.asarray(ra), jnp.asarray(g["eta"]),
-                                      jnp.asarray(g["roughness_m"]), normalization=p["beckmann_normalization"]))
+                                      jnp.asarray(g["roughness_m"]), normalization=p["beckmann_normalization"],
+                                      rho_dt_method=method(g["eta"])))
                 cols.append(linear_srgb(rf, wl))
             else:
                 ra = np.asarray(g["rgb"]["albedo"])
                 cols.append(np.asarray(rf_fn(geometry, jnp.asarray(1.0 - ra), jnp.asarray(ra),
                                              jnp.asarray(g["rgb"]["eta"]), jnp.asarray(g["roughness_m"]),
-                                             normalization=p["beckmann_normalization"])))
+                                             normalization=p["beckmann_normalization"],
+                                             rho_dt_method=method(g["rgb"]["eta"]))))
             labels.append(label)
     return labels, np.asarray(cols, dtype=np.float64).reshape(-1, 3)
 

@@ -221,10 +221,10 @@ def _law_terms(law, d, d_ref_um, k, gamma):
 
 
 @functools.partial(
-    __import__("jax").jit, static_argnames=("law", "normalization", "geom_fit", "geom_ref")
+    __import__("jax").jit, static_argnames=("law", "normalization", "geom_fit", "geom_ref", "rho_dt_method")
 )
 def _grain_core(sa, ss_ref, eta, eta_c, m_ref, beta, k, gamma, d_ref_um, d, w, *, law, normalization, geom_fit,
-                geom_ref):
+                geom_ref, rho_dt_method="quadrature"):
     """Everything for one grain size d (µm): the model's and the render medium, the swatch's
     spectral RF at the fit geometry, and the RGB reduction at the reference geometry (see the module doc)."""
     import jax
@@ -243,13 +243,15 @@ def _grain_core(sa, ss_ref, eta, eta_c, m_ref, beta, k, gamma, d_ref_um, d, w, *
         total = jnp.minimum(total, 1.0 - 1e-12)
         albedo_r = albedo_from_total(total, eta)
         sigma_t = sa + ss
-        spec_f, sub_f = reflectance_components(geom_fit, sa, ss, eta, m, normalization)
+        spec_f, sub_f = reflectance_components(geom_fit, sa, ss, eta, m, normalization, rho_dt_method=rho_dt_method)
         rf_swatch = spec_f + dark * sub_f
         # the spectral RF at the reference geometry, wide illumination (darkening folded into albedo_r)
-        spec_l, sub_l = reflectance_components(geom_ref, 1.0 - albedo_r, albedo_r, eta, m, normalization)
+        spec_l, sub_l = reflectance_components(
+            geom_ref, 1.0 - albedo_r, albedo_r, eta, m, normalization, rho_dt_method=rho_dt_method
+        )
         target = w @ (spec_l + sub_l)
         # the RGB set's boundary: RF = spec + t_i t_o R (alpha' = 1 has R = 1: (0, 1) gives t_i t_o itself)
-        spec_c, t_io = reflectance_components(geom_ref, 0.0, 1.0, eta_c, m, normalization)
+        spec_c, t_io = reflectance_components(geom_ref, 0.0, 1.0, eta_c, m, normalization, rho_dt_method=rho_dt_method)
         r_c = (target - spec_c) / t_io
         out_of_range = jnp.any(r_c <= 0.0) | jnp.any(r_c >= 1.0)
         r_c = jnp.clip(r_c, 1e-9, 1.0 - 1e-12)
@@ -298,8 +300,12 @@ def grain_table(fm, sizes_um: Sequence[float]) -> dict[str, np.ndarray]:
     args = (jnp.asarray(p.sigma_a), jnp.asarray(p.sigma_s_prime), jnp.asarray(eta), jnp.asarray(eta_c),
             jnp.asarray(fm.m_ref), jnp.asarray(fm.beta), jnp.asarray(fm.k), jnp.asarray(fm.gamma),
             jnp.asarray(float(fm.d_ref_um)))
+    from ._model import resolve_rho_dt_method
+
+    lo, hi = float(min(np.min(eta), eta_c)), float(max(np.max(eta), eta_c))
     kw = dict(law=fm.grain_law, normalization=fm.normalization,
-              geom_fit=fm.geometry, geom_ref=_wide(fm.geometry))
+              geom_fit=fm.geometry, geom_ref=_wide(fm.geometry),
+              rho_dt_method=resolve_rho_dt_method("auto", [fm.geometry, _wide(fm.geometry)], (lo, hi)))
     # one compilation per pigment (scalar d), not one per number of grains
     outs = [_grain_core(*args, jnp.asarray(dd), jnp.asarray(w), **kw) for dd in d]
     res = {k: np.stack([np.asarray(o[k]) for o in outs]) for k in outs[0]}
