@@ -6,8 +6,9 @@ constant std), the posterior is sampled with emcee to convergence, and for every
 whether theta* lies inside the central 68% and 95% credible intervals, and its rank among the posterior draws.
 A calibrated posterior covers 68% and 95% on average over the prior (target: within +-5 points).
 
-The walkers start in a small ball around theta* (the chains are run to the convergence rule and the burn-in
-is discarded, so the start does not enter the ranks). The log-density is compiled once: the data enter it as
+The walkers start in a small ball around the posterior mode found from theta* (as fit-pigment starts from the
+mode found from the least-squares solution); the burn-in is discarded. Chains that reach the step cap before the
+convergence rule are kept and counted (``converged_fraction``). The log-density is compiled once: the data enter it as
 arguments.
 
     python benchmarks/sbc.py [--datasets 50] [--seed 0] [--max-steps 4000] [--out sbc.json]

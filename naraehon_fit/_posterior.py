@@ -10,15 +10,19 @@ where they do not (a plug-in noise level, stated in the report). The prior ln p(
 walkers (emcee ``vectorize=True``), differentiated for NUTS, and re-used without recompiling across data sets
 of the same shape (simulation-based calibration). A non-finite value is returned as -inf, never NaN.
 
-Sampling (emcee): walkers start in a small ball around the least-squares solution, drawn from the Laplace
-approximation of the posterior there (Gauss--Newton curvature of the likelihood plus the prior's, so that
-directions the data leave free still get a finite width, capped at 1 in theta); coordinates the least-squares
-solver let drift where the prior has no mass (e.g. the length scale where the data do not fix it) are first moved
-back to within 3 prior standard deviations; the chain is checked every ``check_every`` steps and stops when
-every parameter has N > 50 tau and tau changed by less than 1% (emcee's integrated autocorrelation time,
-:func:`emcee.autocorr.integrated_time`), or at the step cap (then reported as not converged). Every step goes to
-an HDF5 file in emcee's :class:`emcee.backends.HDFBackend` layout, with the sampler's random state, so that
-``resume=True`` continues an interrupted run from its last stored step exactly as if it had not stopped.
+Sampling (emcee): walkers start in a small ball around the posterior mode, drawn from the Laplace approximation
+of the posterior there (Gauss--Newton curvature of the likelihood, from the fitter's structured Jacobian, plus the
+prior's, so that directions the data leave free still get a finite width, capped at 1 in theta). The mode is
+found by BFGS on -ln p from the least-squares solution and from a copy of it with the coordinates the data left to
+drift where the prior has no mass moved back (the higher mode wins); starting at the least-squares solution
+itself, or at the moved copy, left the walkers tens of thousands of steps of burn-in where the prior and the data
+disagree. The chain is checked every ``check_every`` steps and stops when every parameter has N > 50 tau and tau
+changed by less than 1% since the previous estimate (the integrated autocorrelation time estimator of
+:func:`emcee.autocorr.integrated_time`; a check certain to fail, N well below 50 tau, skips the estimate), or at
+the step cap (then reported as not converged). The steps go to an HDF5 file in emcee's
+:class:`emcee.backends.HDFBackend` layout, with the sampler's random state, written every second and at every
+check (``checkpoint_every``), so that ``resume=True`` continues an interrupted run from its last stored step
+exactly as if it had not stopped.
 
 The summary: tau, acceptance fraction and ESS = N_kept * n_walkers / tau per sampled parameter; median, 16/84
 and 2.5/97.5 percentiles of every physical quantity; an identifiability section (quantities whose posterior is
@@ -70,6 +74,14 @@ _BOUND_TOL = 1e-3
 _ALBEDO_BOUND_TOL = 1e-6
 # largest standard deviation (theta units) of the walkers' start ball along any direction, before init_scale
 _MAX_START_SD = 1.0
+# checkpoint_every: auto: the chain is written to its file at least this often (s), and at every convergence check
+_CHECKPOINT_S = 1.0
+# convergence checks (run_emcee): tau is re-estimated once N reaches this fraction of 50 tau (previous estimate) ...
+_CHECK_NEAR = 0.95
+# ... or the chain has grown by this factor since the last estimate
+_CHECK_GROWTH = 1.25
+# BFGS steps of the search for the posterior mode that the walkers start from
+_MAP_MAX_STEPS = 2000
 
 
 # --- the log-density ------------------------------------------------------------------------------------------
@@ -92,7 +104,8 @@ class LogPosterior:
     fn: Callable
     batched: Callable
     single: Callable
-    jacobian: Callable  # jit: theta -> d(residuals / s)/d theta at the problem's data (forward mode)
+    jacobian: Callable  # jit: theta -> d(residuals / s)/d theta at the problem's data (the fitter's structured one)
+    find_map: Callable | None = None  # jit: (theta_start, y, w) -> (the posterior mode found by BFGS, ln p there)
 
     @property
     def ndim(self) -> int:
@@ -130,8 +143,23 @@ def make_log_posterior(problem, prior: Prior, noise_scale: float = 1.0) -> LogPo
     batched = jax.jit(jax.vmap(fn, in_axes=(0, None, None)))
     single = jax.jit(fn)
     y0, w0 = jnp.asarray(problem.y), jnp.asarray(problem.weight)
-    jacobian = jax.jit(jax.jacfwd(lambda t: problem.residuals(t, y0, w0) * inv_s))
-    return LogPosterior(problem, prior, float(noise_scale), fn, batched, single, jacobian)
+    if hasattr(problem, "param"):  # a FitProblem: the fitter's structured Jacobian (per-wavelength diagonal
+        from ._fit import _residual_function  # blocks by two JVPs, dense columns only for the scalars)
+
+        structured = _residual_function(problem)[2]
+        jacobian = jax.jit(lambda t: structured(t, y0, w0) * inv_s)
+    else:  # any other residual function (tests)
+        jacobian = jax.jit(jax.jacfwd(lambda t: problem.residuals(t, y0, w0) * inv_s))
+
+    @jax.jit
+    def find_map(theta_start, y, w):
+        import optimistix as optx
+
+        sol = optx.minimise(lambda t, args: -fn(t, *args), optx.BFGS(rtol=1e-9, atol=1e-9), theta_start,
+                            args=(y, w), max_steps=_MAP_MAX_STEPS, throw=False)
+        return sol.value, fn(sol.value, y, w)
+
+    return LogPosterior(problem, prior, float(noise_scale), fn, batched, single, jacobian, find_map)
 
 
 def _laplace_factor(lp: LogPosterior, theta0: np.ndarray) -> np.ndarray:
@@ -168,6 +196,31 @@ def _prior_aware_start(lp: LogPosterior, theta0: np.ndarray) -> np.ndarray:
     return np.clip(th, -12.0, 12.0)
 
 
+def _start_point(lp: LogPosterior, theta0: np.ndarray, y=None, w=None) -> tuple[np.ndarray, dict]:
+    """The point the walkers start around: the posterior mode (BFGS on -ln p) found from the least-squares
+    solution and from :func:`_prior_aware_start`, whichever has the higher ln p.
+
+    The least-squares solution itself is a poor start where the data leave a direction free: it may sit far out
+    where only the prior decides (e.g. sigma_s' at its upper bound), and moving such coordinates by hand to where
+    the prior has mass can cost ln p thousands, which the walkers then take tens of thousands of steps to recover
+    (what made the default gunjo posterior hit its step cap). The mode is where the posterior is."""
+    y = jnp.asarray(lp.problem.y if y is None else y)
+    w = jnp.asarray(lp.problem.weight if w is None else w)
+    cands = {"least_squares": np.asarray(theta0, dtype=np.float64), "prior_aware": _prior_aware_start(lp, theta0)}
+    best, info = None, {}
+    for name, c in cands.items():
+        val0 = float(lp.single(jnp.asarray(c), y, w))
+        x, val = (c, val0) if lp.find_map is None else (np.asarray(a) for a in lp.find_map(jnp.asarray(c), y, w))
+        x, val = np.asarray(x, dtype=np.float64), float(val)
+        if not (np.all(np.isfinite(x)) and np.isfinite(val)) or val < val0:
+            x, val = c, val0
+        info[name] = {"log_prob_start": val0, "log_prob_mode": val}
+        if best is None or val > best[1]:
+            best = (x, val, name)
+    info["chosen"] = best[2]
+    return best[0], info
+
+
 # --- the chain storage ----------------------------------------------------------------------------------------
 
 
@@ -178,10 +231,11 @@ def _emcee_backend_class():
         """emcee's in-memory backend (amortised growth) mirrored into an HDF5 file in the layout of
         :class:`emcee.backends.HDFBackend` (group ``mcmc``), flushed every ``every`` steps."""
 
-        def __init__(self, path: pathlib.Path | None, every: int = 1):
+        def __init__(self, path: pathlib.Path | None, every: int | str = 1):
             super().__init__(dtype=np.float64)
             self.path = path
-            self.every = int(every)
+            self.every = None if every == "auto" else int(every)  # None: by time, _CHECKPOINT_S
+            self._last_flush = time.perf_counter()
             self._pending = 0
             self._stored = 0  # steps in the file
             self._file = None
@@ -203,7 +257,8 @@ def _emcee_backend_class():
         def save_step(self, state, accepted):
             super().save_step(state, accepted)
             self._pending += 1
-            if self._pending >= self.every:
+            if (self._pending >= self.every if self.every is not None
+                    else time.perf_counter() - self._last_flush >= _CHECKPOINT_S):
                 self.flush()
 
         # -- the file
@@ -232,6 +287,7 @@ def _emcee_backend_class():
             """Write the steps not yet in the file; the file is kept open and flushed (HDF5 H5Fflush), so that after
             a flush it is complete on disk. ``iteration`` is written last."""
             self._pending = 0
+            self._last_flush = time.perf_counter()
             if self.path is None or self._stored == self.iteration:
                 return
             import h5py
@@ -319,11 +375,39 @@ class Chain:
     resumed_from: int = 0
 
 
-def _tau(x: np.ndarray) -> np.ndarray:
-    """Integrated autocorrelation time per parameter of (n_steps, n_chains, ndim), no reliability check."""
-    import emcee
+def _tau(x: np.ndarray, c: float = 5.0) -> np.ndarray:
+    """Integrated autocorrelation time per parameter of (n_steps, n_chains, ndim): the estimator of
+    :func:`emcee.autocorr.integrated_time` (the normalised autocorrelation function of each chain by FFT, averaged
+    over chains; tau = 1 + 2 sum_{t=1}^{M} rho(t) with Sokal's window, the smallest M >= c tau(M)), vectorised
+    over chains (emcee's loops over them one at a time in Python, which made each convergence check of a long
+    chain cost seconds).
 
-    return np.asarray(emcee.autocorr.integrated_time(x, c=5, tol=0, quiet=True))
+    No reliability check is made here (the stopping rule N > 50 tau is the check, and it is reported), so nothing
+    warns on a short chain. A chain that never moved (zero variance) carries no information on tau and is left
+    out of the average; a parameter whose every chain is constant gets tau = inf."""
+    x = np.asarray(x, dtype=np.float64)
+    if x.ndim == 1:
+        x = x[:, None, None]
+    elif x.ndim == 2:
+        x = x[:, :, None]
+    n = x.shape[0]
+    if n < 2:
+        return np.full(x.shape[-1], np.inf)
+    nfft = 2 * (1 << (n - 1).bit_length())
+    out = np.empty(x.shape[-1])
+    for d in range(x.shape[-1]):  # one parameter at a time bounds the memory to (nfft, n_chains)
+        z = x[:, :, d] - x[:, :, d].mean(axis=0)
+        f = np.fft.rfft(z, n=nfft, axis=0)
+        acf = np.fft.irfft(f.real**2 + f.imag**2, n=nfft, axis=0)[:n]
+        ok = acf[0] > 0
+        if not ok.any():
+            out[d] = np.inf
+            continue
+        rho = (acf[:, ok] / acf[0, ok]).mean(axis=1)
+        taus = 2.0 * np.cumsum(rho) - 1.0
+        m = np.arange(n) < c * taus
+        out[d] = taus[np.argmin(m) if m.any() else n - 1]
+    return out
 
 
 def _walkers(opts: PosteriorOptions, ndim: int) -> int:
@@ -398,6 +482,7 @@ def run_emcee(
 
     sampler = emcee.EnsembleSampler(nw, ndim, f, vectorize=vectorize, backend=backend)
     resumed_from = 0
+    start_info: dict = {}
     if resume and path is not None and path.exists():
         attrs = backend.load_file()
         if attrs.get("fingerprint") != fp["fingerprint"]:
@@ -418,7 +503,7 @@ def run_emcee(
         resume = False
     if not resume:
         rng = np.random.default_rng(opts.seed)
-        start = _prior_aware_start(lp, theta0)
+        start, start_info = _start_point(lp, theta0)
         L = _laplace_factor(lp, start)
         p0 = start[None, :] + opts.init_scale * rng.standard_normal((nw, ndim)) @ L.T
         backend.reset(nw, ndim)
@@ -433,16 +518,30 @@ def run_emcee(
     t1 = time.perf_counter()
     discard = 0
 
+    def burn(it, prev):
+        # a burn-in of burn_in_tau * (the previous estimate of tau), at most half of the chain
+        return int(min(it // 2, conv.burn_in_tau * np.max(prev))) if prev is not None else it // 2
+
     def estimate(it, prev):
-        # tau of the chain after a burn-in of burn_in_tau * (the previous estimate), at most half of it
-        d = int(min(it // 2, conv.burn_in_tau * np.max(prev))) if prev is not None else it // 2
+        d = burn(it, prev)
         return d, _tau(backend.chain[d:it])
 
+    def due(it, last, prev):
+        """Whether the check at step ``it`` estimates tau (the estimate costs an FFT of the whole chain).
+        A check is skipped, as certain to fail, while N < _CHECK_NEAR * 50 tau of the previous estimate, unless the
+        chain has grown by _CHECK_GROWTH since that estimate (tau may have grown, or shrunk)."""
+        if prev is None or last is None or it >= _CHECK_GROWTH * last:
+            return True
+        return it - burn(it, prev) >= _CHECK_NEAR * conv.min_tau_multiple * np.max(prev)
+
+    last_est = None
     if backend.iteration >= conv.check_every:  # resuming: the estimate the interrupted run had at this step
         it = backend.iteration
         prev = None
         for c in range(conv.check_every, it + 1, conv.check_every):
-            _, prev = estimate(c, prev)
+            if due(c, last_est, prev):
+                _, prev = estimate(c, prev)
+                last_est = c
         old_tau = prev
     try:
         while backend.iteration < cap:
@@ -450,8 +549,9 @@ def run_emcee(
             state = sampler.run_mcmc(state, n, skip_initial_state_check=True)
             backend.flush()
             it = backend.iteration
-            if it % conv.check_every:
+            if it % conv.check_every or not due(it, last_est, old_tau):
                 continue
+            last_est = it
             discard, tau = estimate(it, old_tau)
             kept = it - discard
             tau_hist.append((it, float(np.max(tau))))
@@ -489,7 +589,7 @@ def run_emcee(
         tau_history=tau_hist,
         timings={"setup_s": t_setup, "sampling_s": t_sample},
         extra={"walkers": nw, "steps": it, "burn_in": discard, "vectorized": vectorize,
-               "chain_file": None if path is None else str(path)},
+               "chain_file": None if path is None else str(path), "start": start_info},
         resumed_from=resumed_from,
     )
 
@@ -529,7 +629,7 @@ def run_nuts(
 
     t0 = time.perf_counter()
     rng = np.random.default_rng(opts.seed)
-    start = _prior_aware_start(lp, theta0)
+    start, start_info = _start_point(lp, theta0, y, w)
     L = _laplace_factor(lp, start)
     inits = jnp.asarray(start[None] + opts.init_scale * rng.standard_normal((no.chains, lp.ndim)) @ L.T)
     keys = jax.random.split(jax.random.key(opts.seed), 2 * no.chains)
@@ -574,7 +674,7 @@ def run_nuts(
         timings={"setup_s": 0.0, "sampling_s": t},
         extra={"chains": no.chains, "warmup": no.warmup, "draws": no.samples, "step_size": step.tolist(),
                "mean_integration_steps": float(nsteps.mean()), "divergences": int(div.sum()),
-               "rhat_max": float(np.max(rhat))},
+               "rhat_max": float(np.max(rhat)), "start": start_info},
     )
 
 

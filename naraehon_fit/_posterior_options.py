@@ -122,7 +122,10 @@ class PosteriorOptions(_Strict):
         convergence: the stopping rule.
         nuts: NUTS settings.
         priors: the priors.
-        checkpoint_every: steps buffered between writes of the chain to the HDF5 file (default 1: every step).
+        checkpoint_every: steps buffered between writes of the chain to the HDF5 file; ``auto`` (default): every
+            second, and at every convergence check (``check_every`` steps). Writing (and H5Fflush-ing) every step
+            doubled the time per step of the default gunjo posterior; a SIGKILL now loses at most the last second
+            of steps, and ``--resume`` continues exactly from the last written one (its random state is stored).
         predictive_draws: posterior draws for the predictive band of fit.png (default 200).
         prior_draws: prior draws for the identifiability comparison (default 4000).
         prior_dominated: a quantity whose posterior 68% width exceeds this fraction of its prior's is reported as
@@ -144,7 +147,7 @@ class PosteriorOptions(_Strict):
     convergence: ConvergenceOptions = ConvergenceOptions()
     nuts: NutsOptions = NutsOptions()
     priors: PriorOptions = PriorOptions()
-    checkpoint_every: int = Field(default=1, ge=1)
+    checkpoint_every: int | Literal["auto"] = "auto"
     predictive_draws: int = Field(default=200, ge=10)
     prior_draws: int = Field(default=4000, ge=100)
     prior_dominated: float = Field(default=0.5, gt=0, lt=1)
@@ -155,4 +158,6 @@ class PosteriorOptions(_Strict):
     def _checks(self):
         if isinstance(self.thin, int) and self.thin < 1:
             raise ValueError(f"thin={self.thin} must be >= 1 or 'auto'")
+        if isinstance(self.checkpoint_every, int) and self.checkpoint_every < 1:
+            raise ValueError(f"checkpoint_every={self.checkpoint_every} must be >= 1 or 'auto'")
         return self

@@ -18,7 +18,6 @@ from naraehon_fit._model import predict_spectrum
 REPO = pathlib.Path(__file__).resolve().parents[1]
 GUNJO = REPO / "configs" / "gunjo.yaml"
 
-pytestmark = pytest.mark.slow  # each runs full fits (compilation included)
 
 
 def _small_config(tmp_path: pathlib.Path, **fit) -> pathlib.Path:
@@ -37,7 +36,7 @@ def _small_config(tmp_path: pathlib.Path, **fit) -> pathlib.Path:
 def fitted(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("cli")
     cfg = _small_config(tmp)
-    rc = main(["--config", str(cfg), "--out", str(tmp / "out"), "--quiet"])
+    rc = main(["--config", str(cfg), "--out", str(tmp / "out"), "--quiet", "--no-posterior"])
     return rc, tmp / "out"
 
 

@@ -152,6 +152,55 @@ def test_log_density_finite_never_nan():
         assert np.all(np.isfinite(np.asarray(grad(jnp.asarray(p)))))
 
 
+def test_tau_estimator_matches_emcee_and_ar1():
+    """_tau is emcee's estimator (same numbers as emcee.autocorr.integrated_time, vectorised, without its warning),
+    and on long AR(1) chains it approaches the closed form tau = (1 + phi) / (1 - phi); a chain that never moved
+    is left out, and a parameter with only constant chains gets inf (emcee: NaN with a RuntimeWarning)."""
+    import warnings
+
+    import emcee
+
+    from naraehon_fit._posterior import _tau
+
+    rng = np.random.default_rng(2)
+    phi = np.array([0.3, 0.8])
+    n, nw = 20000, 8
+    e = rng.standard_normal((n, nw, 2))
+    x = np.empty_like(e)
+    x[0] = e[0] / np.sqrt(1 - phi**2)
+    for t in range(1, n):
+        x[t] = phi * x[t - 1] + e[t]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        tau = _tau(x)
+        np.testing.assert_allclose(tau, emcee.autocorr.integrated_time(x, c=5, tol=0, quiet=True), rtol=1e-10)
+    np.testing.assert_allclose(tau, (1 + phi) / (1 - phi), rtol=0.1)
+    y = x.copy()
+    y[:, 0, 0] = 1.0  # a stuck chain
+    y[:, :, 1] = 2.0  # a parameter that never moved
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        t2 = _tau(y)
+    np.testing.assert_allclose(t2[0], emcee.autocorr.integrated_time(x[:, 1:, :1], c=5, tol=0, quiet=True)[0])
+    assert t2[1] == np.inf
+
+
+def test_start_is_the_posterior_mode():
+    """The walkers' start is the posterior mode: for the Gaussian likelihood times the logistic prior each
+    coordinate's mode solves (u - mu)/sd^2 = -tanh(u/2) (d/du ln s(u)s(-u)), found here by scipy's brentq; the
+    search starts from a point far out (|u| ~ 8) where the prior alone decides."""
+    from scipy.optimize import brentq
+
+    from naraehon_fit._posterior import _start_point
+
+    lp, mu, sd = gauss_lp(3)
+    start, info = _start_point(lp, mu + np.array([8.0, -8.0, 6.0]))
+    for i in range(3):
+        mode = brentq(lambda u: (u - mu[i]) / sd[i] ** 2 + math.tanh(u / 2), mu[i] - 10, mu[i] + 10)
+        assert abs(start[i] - mode) < 1e-6, (i, start[i], mode)
+    assert info[info["chosen"]]["log_prob_mode"] >= info[info["chosen"]]["log_prob_start"]
+
+
 # --- samplers against an exact posterior ---------------------------------------------------------------------
 
 

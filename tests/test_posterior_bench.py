@@ -18,5 +18,5 @@ def test_bench_posterior_smoke():
     v = res["vectorize"]
     assert v["vectorized"]["s_per_step"]["median"] > 0 and v["one_walker_at_a_time"]["s_per_step"]["median"] > 0
     assert v["speedup"] > 0
-    for k in ("emcee", "nuts"):
-        assert res["ess_per_s"][k][0]["ess_per_s"] > 0
+    assert res["nuts"]["runs"][0]["ess_per_s"] > 0 and res["emcee_smoke"]["runs"][0]["ess_per_s"] > 0
+    assert res["machine"]["cpus"] >= 1 and len(res["machine"]["load_average_start"]) == 3
