@@ -39,6 +39,12 @@ measurements:
 model:
   grain_law: scattering     # the law the synthetic truth was generated with
   beckmann_normalization: unit
+  # alpha'(lambda) as a 12-coefficient cubic B-spline in log(lambda) (knots ~33 nm apart) rather than one value per
+  # wavelength: the data prefer it (BIC 409 against 426 for the 31 free values; 10 coefficients misfit, BIC 1244),
+  # and its 20 parameters suit the default sampler (emcee mixes poorly far above ~30 dimensions), so the
+  # posterior samples this very model instead of refitting another one.
+  spectral_basis: bspline
+  n_basis: 12
 fit:
   wavelength_nm: {start: 400, stop: 700, step: 10}
 output: ../out/gunjo-artificial-synthetic

@@ -111,8 +111,9 @@ class PosteriorOptions(_Strict):
             ``max_emcee_dim`` dimensions samples a B-spline spectral basis of ``n_basis`` coefficients instead
             (refitted by least squares first; emcee needs >= 2 ndim walkers and mixes poorly far above ~30
             dimensions); ``fit``: always the fit's own; ``bspline``: always the B-spline basis.
-        n_basis: coefficients of the B-spline basis used by ``auto``/``bspline`` (default 10: knots ~35 nm apart
-            over 400-700 nm, finer than the ~100 nm wide absorption bands of the copper carbonates).
+        n_basis: coefficients of the B-spline basis used by ``auto``/``bspline`` (default 12: knots ~33 nm apart
+            over 400-700 nm; on the shipped gunjo set 10 coefficients misfit (least-squares cost 571 against 148
+            for 12 and 103 for one value per wavelength, BIC 1244 / 409 / 426)).
         max_emcee_dim: dimension above which ``auto`` switches emcee to the B-spline basis (default 32).
         walkers: emcee walkers; default max(32, 2 ndim + 2), rounded up to even.
         init_scale: the walkers start at the least-squares solution plus ``init_scale`` times a draw from the
@@ -138,7 +139,7 @@ class PosteriorOptions(_Strict):
     enabled: bool = True
     sampler: Literal["emcee", "nuts"] = "emcee"
     parametrisation: Literal["auto", "fit", "bspline"] = "auto"
-    n_basis: int = Field(default=10, ge=4)
+    n_basis: int = Field(default=12, ge=4)
     max_emcee_dim: int = Field(default=32, ge=1)
     walkers: int | None = Field(default=None, ge=4)
     init_scale: float = Field(default=0.1, gt=0, le=10)

@@ -217,14 +217,17 @@ cfg = nf.load_config(REPO / "configs" / "gunjo.yaml", data_root=REPO / "data" / 
 measurements = cfg.load_measurements()
 # the config's options, with a coarser wavelength grid (pydantic validates the change)
 fit_options = nf.FitOptions.model_validate({**cfg.fit.model_dump(), "wavelength_nm": {"start": 400, "stop": 700, "step": 50}})
-print(cfg.model.grain_law, "law;", len(measurements), "grains;", fit_options.wavelength_nm)'''),
+# the config's 12-coefficient B-spline for alpha' needs more than 7 wavelengths: one value per wavelength here
+model = cfg.model.model_copy(update={"spectral_basis": "grid"})
+print(model.grain_law, "law;", len(measurements), "grains;", fit_options.wavelength_nm)'''),
         ("md", r'''
 ## The least-squares fit
 
 `fit_pigment` fits one shared parameter set (α′(λ) per wavelength, σ_s′(λ) on a smooth basis, η, m_ref, β and
-the grain law's γ) to the whole series, with Levenberg–Marquardt on residuals weighted by the measurement std.'''),
+the grain law's γ) to the whole series, with Levenberg–Marquardt and Dogleg from the same start (the lower
+cost is kept), on residuals weighted by the measurement std.'''),
         ("code", r'''
-result = nf.fit_pigment(measurements, cfg.model, fit_options)
+result = nf.fit_pigment(measurements, model, fit_options)
 print(f"converged: {result.converged}; {result.solver['steps']} steps; status: {result.solver['status']}; "
       f"seconds: " + ", ".join(f"{k} {v:.1f}" for k, v in result.timings.items()))
 print(f"chi2 = {2 * result.cost:.1f} for {result.problem.n_data} points and {result.n_params} parameters; "
