@@ -5,7 +5,7 @@
   (compilation included);
 * warm: the same with the cache filled by a previous run.
 
-Medians of ``--repeats`` runs with min/max. ``--smoke`` runs one of each on a reduced config (4 grains, 50 nm
+Medians of ``--repeats`` runs with min/max. ``--smoke`` runs one of each on a reduced config (5 grains, 50 nm
 grid) for the test suite.
 
     python -m benchmarks.bench_fit [--smoke] [--repeats N] [--config PATH]
@@ -46,8 +46,10 @@ def _stats(xs: list[float]) -> dict:
 def _smoke_config(tmp: pathlib.Path, config: pathlib.Path) -> pathlib.Path:
     doc = yaml.safe_load(config.read_text())
     doc["data_root"] = str((config.parent / doc["data_root"]).resolve())
-    doc["measurements"] = doc["measurements"][1::2][:4]
+    doc["measurements"] = doc["measurements"][::2]  # 5 grains on a 50 nm grid: small, and the fit converges
     doc["fit"] = {"wavelength_nm": {"start": 400, "stop": 700, "step": 50}}
+    # alpha' per wavelength: 7 wavelengths are too few for the config's B-spline
+    doc["model"] = {k: v for k, v in doc.get("model", {}).items() if k not in ("spectral_basis", "n_basis")}
     p = tmp / "smoke.yaml"
     p.write_text(yaml.safe_dump(doc))
     return p
@@ -64,6 +66,7 @@ def run(smoke: bool = False, repeats: int = 5, config: str = "configs/gunjo.yaml
         fit_cmd = exe + ["--config", str(cfg), "--no-posterior", "--quiet", "--out", str(tmp / "out")]
         env = dict(os.environ)
         floor, cold, warm = [], [], []
+        load_start = "/".join(f"{x:.1f}" for x in os.getloadavg())
         for i in range(repeats):
             floor.append(_timed([sys.executable, "-c", "import jax"], env))
             cache = tmp / f"cache{i}"
@@ -76,11 +79,18 @@ def run(smoke: bool = False, repeats: int = 5, config: str = "configs/gunjo.yaml
             "config": config,
             "smoke": smoke,
             "machine": f"{platform.machine()}, {os.cpu_count()} CPUs, {platform.python_version()}",
-            "load_average_1min": os.getloadavg()[0],
+            "load_average_start": load_start,
             "floor_import_jax_s": _stats(floor),
             "cold_s": _stats(cold),
             "warm_s": _stats(warm),
             "warm_over_floor": statistics.median(warm) / statistics.median(floor),
+            "cold_over_floor": statistics.median(cold) / statistics.median(floor),
+            "targets": "cold <= 6 s wall; warm <= 2x floor (issue 4 section 6)",
+            "cold_target_met": statistics.median(cold) <= 6.0,
+            "warm_target_met": statistics.median(warm) <= 2.0 * statistics.median(floor),
+            "load_average_end": "/".join(f"{x:.1f}" for x in os.getloadavg()),
+            "converged": doc.get("converged"),
+            "solver": {k: doc["solver"].get(k) for k in ("solver", "solvers_run", "rho_dt", "steps", "status")},
             "solver_steps": doc["solver"]["steps"],
             "fit_timings_last_warm": doc["timings"],
         }

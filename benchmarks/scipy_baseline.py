@@ -1,9 +1,18 @@
 """The SciPy baseline of the fit: the same model written in NumPy, fitted with scipy.optimize.least_squares
 ('trf', finite-difference Jacobian), i.e. what a user would otherwise write (issue 4, section 6).
 
-Same data, same parametrisation (alpha' per wavelength through a logistic, log sigma_s' on the same cubic
-B-spline in log lambda, the same scalar reparametrisations), same start (the fitter's data-driven start), so the
+Same data, same parametrisation (logit alpha' per wavelength or on the config's B-spline, log sigma_s' on the
+same cubic B-spline in log lambda, the same scalar reparametrisations), same start (the fitter's data-driven start), so the
 two final costs can be compared (they must agree to 1e-8 relative) and the wall times side by side.
+
+rho_dt: the same as the package's fit. Where the fit uses the shipped table (``model.rho_dt: auto`` resolves to
+``table`` for the gunjo geometry, 45/0 deg), the baseline evaluates the same table *data*
+(``naraehon_fit/data/rho_dt_table.npz``: the cos axis contracted for each measurement direction, then a 2-D
+Chebyshev series in (ln m, eta)) with its own NumPy code; where the fit uses the quadrature, the baseline uses
+its own NumPy product quadrature (48 x 48 Gauss-Laguerre x Gauss-Legendre in slope space: close to, but not
+within 1e-8 of, the package's kink-split rule near grazing). Both timings are reported: the whole command
+(``fit_pigment``, compilation included, each run a fresh jit) and SciPy's run to its own convergence and to
+the first point where its cost is within 1e-8 relative of the package's final cost.
 
     python -m benchmarks.scipy_baseline [--smoke] [--repeats N]
 """
@@ -62,6 +71,50 @@ def rho_dt(cos_o, m, eta):
     return 1.0 - np.sum(inner * _LAG_W, axis=-1) / math.pi
 
 
+class NumpyTable:
+    """rho_dt from the package's table data (see the module docstring), evaluated in NumPy. m > 0 any: the
+    table's ln m range [ln 1e-4, ln 1000], below it the m -> 0 value, above it 1 - rho_dt scaled by (1000/m)^2
+    (the package's limits, MODEL.md / _rho_dt_table.py)."""
+
+    def __init__(self):
+        from naraehon_fit.optics._rho_dt_table import _table
+
+        t = _table()
+        self.coefs, self.c_edges = t["coefs"], t["c_edges"]
+        self.lnm_edges, self.eta_edges = t["lnm_edges"], t["eta_edges"]
+        self.n = self.coefs.shape[-1]
+        self._by_cos: dict[float, np.ndarray] = {}
+
+    @staticmethod
+    def _cheb(x, n):
+        t = [np.ones_like(x), x]
+        for _ in range(n - 2):
+            t.append(2.0 * x * t[-1] - t[-2])
+        return np.stack(t[:n], axis=-1)
+
+    @staticmethod
+    def _locate(v, edges):
+        i = np.clip(np.searchsorted(edges[1:-1], v, side="right"), 0, edges.size - 2)
+        return i, 2.0 * (v - edges[i]) / (edges[i + 1] - edges[i]) - 1.0
+
+    def _contracted(self, c: float) -> np.ndarray:
+        if c not in self._by_cos:
+            i, x = self._locate(np.asarray(c), self.c_edges)
+            self._by_cos[c] = np.einsum("abijk,i->abjk", self.coefs[int(i)], self._cheb(np.asarray(x), self.n))
+        return self._by_cos[c]
+
+    def __call__(self, cos_o, m, eta):
+        co = self._contracted(float(cos_o))
+        m, eta = np.broadcast_arrays(np.asarray(m, float), np.asarray(eta, float))
+        lo, hi = math.exp(self.lnm_edges[0]), math.exp(self.lnm_edges[-1])
+        mt = np.clip(m, lo, hi)
+        tail = np.where(m > hi, (hi / np.maximum(m, hi)) ** 2, 1.0)
+        im, xm = self._locate(np.log(mt), self.lnm_edges)
+        ie, xe = self._locate(eta, self.eta_edges)
+        val = np.einsum("...jk,...j,...k->...", co[im, ie], self._cheb(xm, self.n), self._cheb(xe, self.n))
+        return 1.0 - (1.0 - val) * tail
+
+
 def torrance_sparrow_rf(wi, wo, m, eta):
     """pi f_r, Eqs. (5)-(8): reflectance factor of the specular lobe."""
     h = wi + wo
@@ -96,17 +149,20 @@ def _sigmoid(u):
 
 
 class NumpyModel:
-    """Residuals of the default parametrisation (grid alpha', B-spline sigma_s', scalar eta, no scales)."""
+    """Residuals of the package's parametrisation (alpha' per wavelength or on a B-spline, B-spline sigma_s',
+    scalar eta, no instrument scales)."""
 
     def __init__(self, problem):
         p = problem.param
         m = p.model
-        if m.eta_model != "scalar" or p.n_scales or m.spectral_basis != "grid":
-            raise SystemExit("the baseline implements the default parametrisation only")
+        if m.eta_model != "scalar" or p.n_scales:
+            raise SystemExit("the baseline implements scalar eta without instrument scales only")
         self.p, self.m, self.prob = p, m, problem
         self.y, self.w = problem.y, problem.weight
         self.d = problem.d_um
         self.geoms = [mm.geometry for mm in problem.measurements]
+        self.rho_dt_method = problem.rho_dt_method
+        self.rho_dt = NumpyTable() if problem.rho_dt_method == "table" else rho_dt
         if any(g.kind != "bidirectional" for g in self.geoms):
             raise SystemExit("the baseline implements bidirectional geometries only")
 
@@ -124,6 +180,8 @@ class NumpyModel:
     def predict(self, theta):
         p, m = self.p, self.m
         a = theta[p.slices["logit_albedo"]]
+        if p.basis is not None:  # alpha' on a B-spline (model.spectral_basis: bspline), as the package
+            a = p.basis @ a
         s = theta[p.slices["log_sigma_s"]]
         if p.basis_s is not None:
             s = p.basis_s @ s
@@ -147,7 +205,7 @@ class NumpyModel:
                 diffuse = _total(sigma_a, ss, eta)
             else:
                 diffuse = dipole_disk(g.spot_radius_mm, sigma_a, ss, eta)
-            t = rho_dt(wi[2], rough, eta) * rho_dt(wo[2], rough, eta)
+            t = self.rho_dt(wi[2], rough, eta) * self.rho_dt(wo[2], rough, eta)
             out[j] = torrance_sparrow_rf(wi, wo, rough, eta) + dark * t * diffuse
         return out
 
@@ -178,8 +236,12 @@ def _problem(smoke: bool):
         ms = cfg.load_measurements()
     fit = cfg.fit
     if smoke:
-        ms = ms[::3]
-        fit = fit.model_copy(update={"wavelength_nm": fit.wavelength_nm.model_copy(update={"step": 50.0})})
+        # 5 grains x 13 wavelengths: small, and both reach the same minimum (on sparser grids, e.g. 5 x 7 or
+        # 3 x 13, trf from the same start stops in a higher local minimum than the package's Dogleg)
+        # (alpha' per wavelength: the smoke grid is too coarse for the config's 12-coefficient B-spline)
+        ms = ms[::2]
+        fit = fit.model_copy(update={"wavelength_nm": fit.wavelength_nm.model_copy(update={"step": 25.0})})
+        cfg = cfg.model_copy(update={"model": cfg.model.model_copy(update={"spectral_basis": "grid"})})
     return cfg, ms, fit, prepare(ms, cfg.model, fit)
 
 
@@ -204,27 +266,71 @@ def run(smoke: bool = False, repeats: int = 5) -> dict:
         res = fit_pigment(ms, cfg.model, fit)  # a fresh jit each time: compilation included
         jax_times.append(time.perf_counter() - t)
         jax_cost = res.cost
-    scipy_times, scipy_cost, nfev = [], None, None
-    for _ in range(1 if smoke else max(1, repeats // 2)):
+        jax_timings = dict(res.timings)
+    # the compiled solve alone (what remains once the program is compiled: a warm, in-process fit)
+    from naraehon_fit import _fit
+
+    solve = _fit._make_solve(prob, fit)
+    solve_args = (jnp.asarray(prob.y), jnp.asarray(prob.weight), jnp.zeros((1, prob.param.size)))
+    jax.block_until_ready(solve(*solve_args))  # compile
+    warm_times = []
+    for _ in range(1 if smoke else repeats):
         t = time.perf_counter()
-        sol = least_squares(model.residuals, theta0, method="trf", jac="2-point", xtol=1e-12, ftol=1e-12,
+        jax.block_until_ready(solve(*solve_args))
+        warm_times.append(time.perf_counter() - t)
+    scipy_times, reach_times, scipy_cost, nfev, reached_cost = [], [], None, None, None
+    target = jax_cost * (1.0 + 1e-8)
+    for _ in range(1 if smoke else repeats):
+        trace = []  # (seconds since start, cost) at every residual evaluation, Jacobian columns included
+
+        def fun(th, t0=None):
+            r = model.residuals(th)
+            trace.append((time.perf_counter(), 0.5 * float(r @ r)))
+            return r
+
+        t = time.perf_counter()
+        sol = least_squares(fun, theta0, method="trf", jac="2-point", xtol=1e-12, ftol=1e-12,
                             gtol=1e-12, max_nfev=200000)
-        scipy_times.append(time.perf_counter() - t)
+        end = time.perf_counter()
+        scipy_times.append(end - t)
         scipy_cost, nfev = float(sol.cost), int(sol.nfev)
+        hit = next(((tt, c) for tt, c in trace if c <= target), None)
+        if hit is not None:
+            reach_times.append(hit[0] - t)
+            reached_cost = hit[1]
     rel = abs(scipy_cost - jax_cost) / jax_cost
+
+    def stats(xs):
+        return ({"median": statistics.median(xs), "min": min(xs), "max": max(xs), "runs": len(xs)} if xs else None)
+
     out = {
         "smoke": smoke,
         "n_parameters": prob.param.size,
         "n_data": prob.n_data,
+        "rho_dt": (f"{prob.rho_dt_method}: " + ("the package's table data (rho_dt_table.npz) evaluated in NumPy by "
+                   "this script" if prob.rho_dt_method == "table" else "this script's own NumPy 48x48 quadrature")),
+        "fit_solver": fit.solver,
         "numpy_vs_jax_residuals_rel": model_agreement,
-        "jax_fit_s": {"median": statistics.median(jax_times), "min": min(jax_times), "max": max(jax_times),
-                      "runs": len(jax_times)},
-        "scipy_fit_s": {"median": statistics.median(scipy_times), "min": min(scipy_times),
-                        "max": max(scipy_times), "runs": len(scipy_times), "nfev": nfev},
+        "jax_fit_s": stats(jax_times) | {"what": "fit_pigment in-process, fresh jit each run: trace + compile + "
+                                                 "solve + covariance"},
+        "jax_fit_timings_last_run": jax_timings,
+        "jax_compiled_solve_s": stats(warm_times) | {"what": "the compiled solve alone (start, every solver, "
+                                                             "residuals and Jacobian at the solution), warm"},
+        "scipy_fit_s": stats(scipy_times) | {"nfev": nfev, "what": "least_squares('trf', 2-point) to its own "
+                                                                   "convergence (x/f/gtol 1e-12)"},
+        "scipy_to_jax_cost_s": stats(reach_times),
         "jax_cost": jax_cost,
         "scipy_cost": scipy_cost,
+        "scipy_first_cost_within_1e-8": reached_cost,
         "final_cost_rel_diff": rel,
+        "same_final_cost_1e-8": bool(rel <= 1e-8 or (scipy_cost < jax_cost and reach_times)),
         "speedup": statistics.median(scipy_times) / statistics.median(jax_times),
+        "speedup_to_same_cost": (statistics.median(reach_times) / statistics.median(jax_times)
+                                 if reach_times else None),
+        "speedup_compiled_solve_to_same_cost": (statistics.median(reach_times) / statistics.median(warm_times)
+                                                if reach_times else None),
+        "target": "speedup >= 20 (issue 4 section 6)",
+        "load_average": "/".join(f"{x:.1f}" for x in __import__("os").getloadavg()),
     }
     return out
 

@@ -11,7 +11,10 @@
    sigma_a exactly 0 and 1e6 mm^-1, sigma_s' = 1e-9 and 1e6 mm^-1, r exactly 0 and 1e6 mm, spot radius 1e-6 mm
    and infinite, ...), in float32 and in float64. The points are drawn in float64, rounded to float32, and the
    float64 reference is evaluated at the rounded points, so that the float32 error measures the arithmetic,
-   not the rounding of the inputs. Reported per function: non-finite values and gradients (target 0), the
+   not the rounding of the inputs. The tabulated rho_dt (``method="table"``, cos theta traced, and
+   ``rho_dt_table`` at fixed directions 0, 45, 75 deg) and reflectance_factor with ``rho_dt_method="table"`` are
+   swept over the table's domain (theta <= 75 deg, eta in [1, 3], m from 1e-6 to 1e4 -- beyond the tabulated
+   1e-4 .. 1000, where its limits take over -- with its patch edges among the edge values). Reported per function: non-finite values and gradients (target 0), the
    largest float32 error against the float64 reference (relative where |reference| >= 1e-30, absolute
    otherwise), its 99th percentile, and the worst points.
 2. Adversarial fits: :func:`adversarial_cases`. Each must end with a clear status -- a converged
@@ -60,6 +63,7 @@ def _near_ends(lo, hi):
     return draw
 
 
+COS_75 = math.cos(math.radians(75.0))  # the rho_dt table's grazing limit
 ETA_SWITCH = 1.986050961701865672  # where diffuse_fresnel_reflectance changes branch
 DOMAIN: dict[str, tuple[Callable, tuple[float, ...]]] = {
     "cos": (_near_ends(0.0, 1.0), (0.0, 1.0, 1e-12, 1.0 - 1e-12, 0.5)),
@@ -75,6 +79,10 @@ DOMAIN: dict[str, tuple[Callable, tuple[float, ...]]] = {
     "theta_deg": (_uniform(0.0, 90.0), (0.0, 90.0, 89.999999, 1e-6)),
     "phi_deg": (_uniform(0.0, 360.0), (0.0, 90.0, 180.0)),
     "darkening": (_log_uniform(1e-3, 1e3), (1.0,)),
+    # the domain of the rho_dt table (theta <= 75 deg, eta in [1, 3], any m > 0), its patch edges mixed in
+    "cos_table": (_near_ends(COS_75, 1.0), (COS_75, 1.0, math.cos(math.radians(60.0)), math.cos(math.radians(45.0)))),
+    "m_table": (_log_uniform(1e-6, 1e4), (1e-6, 1e-4, 1e-3, 0.01, 1.0, 100.0, 1000.0, 1e4)),
+    "eta_table": (_near_ends(1.0, 3.0), (1.0, 3.0, 1.04, 1.1, 1.3, 1.75)),
 }
 EDGE_FRACTION = 0.2
 
@@ -159,6 +167,10 @@ def optics_cases() -> list[Case]:
         Case("rho_dt", optics.rho_dt, ("cos_theta", "roughness", "eta"), S("cos", "m", "eta"), 100_000, 1024),
         Case("rho_dt (paper)", _quiet_paper(lambda c, m, e: optics.rho_dt(c, m, e, "paper")),
              ("cos_theta", "roughness", "eta"), S("cos", "m", "eta"), 20_000, 1024),
+        Case("rho_dt (table, traced cos)", lambda c, m, e: optics.rho_dt(c, m, e, method="table"),
+             ("cos_theta", "roughness", "eta"), S("cos_table", "m_table", "eta_table"), 200_000, 4096),
+        *(Case(f"rho_dt (table, fixed {t:g} deg)", lambda m, e, c=math.cos(math.radians(t)): optics.rho_dt_table(c, m, e),
+               ("roughness", "eta"), S("m_table", "eta_table"), 100_000, 16384) for t in (0.0, 45.0, 75.0)),
         Case("rho_dt_hemispherical_average", optics.rho_dt_hemispherical_average, ("roughness", "eta"), S("m", "eta"),
              4_000, 64),
         Case("dipole_profile", optics.dipole_profile, ("r", "sigma_a", "sigma_s_prime", "eta"),
@@ -206,6 +218,15 @@ def reflectance_cases() -> list[Case]:
                  f"spot {g.spot_radius_mm if g.spot_radius_mm is not None else 'wide'}")
         out.append(Case(label, fn, ("sigma_a", "sigma_s_prime", "eta", "roughness", "darkening"),
                         _scalar_draw("sigma_a", "sigma_s", "eta", "m", "darkening"), 6_000, 1024))
+    # the fits' path: rho_dt from the table (model.rho_dt: auto), at geometries inside its domain, eta in [1, 3]
+    for g in (nf.Geometry(45.0, 0.0, 180.0, 0.5), nf.Geometry(60.0, 45.0, 90.0, None)):
+        def fn_t(sa, ss, eta, m, dark, g=g):
+            return nf.reflectance_factor(g, sa, ss, eta, m, darkening=dark, rho_dt_method="table")
+
+        out.append(Case(f"reflectance_factor (rho_dt table) bidir {g.incidence_deg:g}/{g.view_deg:g}/{g.azimuth_deg:g} "
+                        f"deg, spot {g.spot_radius_mm if g.spot_radius_mm is not None else 'wide'}", fn_t,
+                        ("sigma_a", "sigma_s_prime", "eta", "roughness", "darkening"),
+                        _scalar_draw("sigma_a", "sigma_s", "eta_table", "m_table", "darkening"), 20_000, 4096))
     return out
 
 

@@ -12,7 +12,7 @@ import sys
 import pytest
 
 import naraehon_fit  # noqa: F401  (float64)
-from benchmarks import bench_forward, bench_scaling, run, stress
+from benchmarks import bench_forward, bench_rho_dt, bench_scaling, run, stress
 from benchmarks._timing import measure
 
 
@@ -20,8 +20,15 @@ def test_bench_forward_smoke(capsys):
     assert bench_forward.main(["--smoke"]) == 0
     out = capsys.readouterr().out
     for what in ("reflectance_factor", "Jacobian, 4 JVPs", "Jacobian, dense", "closed form", "radial Gauss-Legendre",
-                 "full table", "hoisted", "recomputed"):
+                 "full table", "shipped Chebyshev table, full 3-D", "shipped Chebyshev table, per geometry",
+                 "hoisted", "recomputed"):
         assert what in out, what
+    # The table method gives the quadrature's spectra and Jacobians (the table is within ~1e-8 of the quadrature
+    # in rho_dt): float64 rows with rho_dt by the table, relative to float64 with the quadrature.
+    tab = [float(x) for x in re.findall(r"\| table \| float64 \| [^|]+\| [^|]+\| [^|]+\| ([0-9][0-9.e+-]*) \|", out)]
+    assert len(tab) == 2 and max(tab) < 1e-6, tab
+    geo = [float(x) for x in re.findall(r"\| shipped Chebyshev table[^|]*\| [^|]+\| ([0-9][0-9.e+-]*) \|", out)]
+    assert len(geo) == 2 and max(geo) < 1e-7, geo
     # Hoisting the wavelength-independent terms must not change the values (a property, not a timing).
     diff = float(re.search(r"largest relative difference ([0-9.e+-]+)\)", out).group(1))
     assert diff < 1e-13
@@ -37,8 +44,9 @@ def test_bench_forward_structured_jacobian_matches_dense():
     import numpy as np
 
     sa, ss, eta, m = bench_forward.inputs(1, 5, jnp.float64)
-    ja, js, je, jm = jax.jacfwd(bench_forward.spectrum, argnums=(0, 1, 2, 3))(sa[0], ss[0], eta, m[0])
-    f = lambda a, s, e, r: bench_forward.spectrum(a, s, e, r)  # noqa: E731
+    # rho_dt by the table (quick to compile); the structure of the Jacobian does not depend on the method
+    f = lambda a, s, e, r: bench_forward.spectrum(a, s, e, r, "table")  # noqa: E731
+    ja, js, je, jm = jax.jacfwd(f, argnums=(0, 1, 2, 3))(sa[0], ss[0], eta, m[0])
     one = jnp.ones_like(sa[0])
     _, da = jax.jvp(f, (sa[0], ss[0], eta, m[0]), (one, 0 * one, 0.0 * eta, 0.0 * m[0]))
     np.testing.assert_allclose(da, np.diag(ja), rtol=1e-12)
@@ -52,6 +60,23 @@ def test_bench_scaling_smoke(capsys):
     out = capsys.readouterr().out
     assert "growth with the number of spectra" in out and "growth with the number of wavelengths" in out
     assert "| NO |" not in out, out  # every fit of the sweep converged
+
+
+def test_rho_dt_pareto_front_is_the_non_dominated_set():
+    """bench_rho_dt's front: a point is on it iff no other point is at least as fast and as accurate (and better
+    in one); checked by brute force on made-up rows (no timing)."""
+    rows = [
+        {"method": "quadrature", "setting": "a", "f64": (100.0,), "f32": (50.0,), "err_tref_f64": 1e-10, "err_tref_f32": 1e-7},
+        {"method": "quadrature", "setting": "b", "f64": (200.0,), "f32": (80.0,), "err_tref_f64": 1e-9, "err_tref_f32": 1e-7},
+        {"method": "table, cos traced", "setting": "t", "f64": (5.0,), "f32": (5.0,), "err_tref_f64": 1e-10, "err_tref_f32": 2e-7},
+    ]
+    pts, front = bench_rho_dt.pareto(rows)
+    assert len(pts) == 6
+    got = {(p["setting"], p["dtype"]) for p in front}
+    assert got == {("t", "f64")}
+    rows[0]["err_tref_f64"] = 1e-11  # now more accurate than the table: on the front
+    _, front = bench_rho_dt.pareto(rows)
+    assert {(p["setting"], p["dtype"]) for p in front} == {("t", "f64"), ("a", "f64")}
 
 
 def test_scaling_exponent_recovers_a_power_law():

@@ -20,7 +20,8 @@ from benchmarks import stress
 N_POINTS = 96  # per case and dtype
 CASES = {c.name: c for c in stress.optics_cases()}
 GEOMS = {c.name: c for c in stress.reflectance_cases()}
-REFLECTANCE = [n for n in GEOMS if any(k in n for k in ("89.9/0/180", "hemis 89.999999", "bidir 0/0/180 deg, spot wide"))]
+REFLECTANCE = [n for n in GEOMS if any(k in n for k in ("89.9/0/180", "hemis 89.999999", "bidir 0/0/180 deg, spot wide",
+                                                        "(rho_dt table) bidir 45/0"))]
 
 
 def _assert_finite(result):
@@ -49,7 +50,8 @@ def test_sweep_covers_the_domain_edges():
     rng = np.random.default_rng(0)
     for kind, must in [("theta_deg", (0.0, 90.0)), ("eta", (1.0, 4.0)), ("sigma_a", (0.0, 1e6)),
                        ("sigma_s", (1e-9, 1e6)), ("r", (0.0, 1e6)), ("radius", (1e-6, np.inf)), ("m", (1e-4, 10.0)),
-                       ("cos", (0.0, 1.0))]:
+                       ("cos", (0.0, 1.0)), ("cos_table", (stress.COS_75, 1.0)), ("eta_table", (1.0, 3.0)),
+                       ("m_table", (1e-6, 1e4))]:
         x = stress.sample(kind, N_POINTS, rng)
         for v in must:
             assert np.any(x == v), (kind, v)
