@@ -86,6 +86,23 @@ def grazing_points(n: int, seed: int = 1):
     return theta, m, eta
 
 
+def _time_dtypes(fn, arrays, runs: int, n_points: int, row: dict) -> np.ndarray:
+    """Time ``fn`` on ``arrays`` in float64 and float32 (row["f64"], row["f32"]: µs per point, median, min, max)
+    and record the float32 result's largest relative difference from float64 (row["rel32"]); returns the
+    float64 result."""
+    f64 = None
+    for name, dt in (("f64", np.float64), ("f32", np.float32)):
+        args = tuple(jnp.asarray(x, dt) for x in arrays)
+        med, lo, hi = _timed(fn, args, runs)
+        row[name] = (med / n_points * 1e6, lo / n_points * 1e6, hi / n_points * 1e6)
+        out = np.asarray(fn(*args), np.float64)
+        if f64 is None:
+            f64 = out
+        else:
+            row["rel32"] = float(np.max(np.abs(out - f64) / np.abs(f64)))
+    return f64
+
+
 def _timed(fn, args, runs: int):
     fn(*args).block_until_ready()  # compile
     times = []
@@ -137,18 +154,10 @@ def run(n_points: int, n_ref: int, n_grazing: int, runs: int, settings, high=HIG
         f = jax.jit(lambda c, mm, e: rho_dt(c, mm, e, n_tau=n_tau, n_phi=n_phi, n_fill=n_fill))
         row = {"method": "quadrature", "setting": f"({n_tau}, {n_phi}, {n_fill})", "n_tau": n_tau, "n_phi": n_phi,
                "n_fill": n_fill, "evals": (7 + n_fill) * n_tau * 3 * n_phi}
-        for name, dt in (("f64", np.float64), ("f32", np.float32)):
-            args = tuple(jnp.asarray(x, dt) for x in (mu, m, eta))
-            med, lo, hi = _timed(f, args, runs)
-            row[name] = (med / n_points * 1e6, lo / n_points * 1e6, hi / n_points * 1e6)
-            out = np.asarray(f(*args))
-            if name == "f64":
-                at_ref = np.asarray(f(*(jnp.asarray(x) for x in (r_mu, r_m, r_eta))))
-                row["err_ref"] = float(np.max(np.abs(at_ref - ref)))
-                row["err_high"] = float(np.max(np.abs(out - high_val)))
-                f64 = out
-            else:
-                row["rel32"] = float(np.max(np.abs(out.astype(np.float64) - f64) / np.abs(f64)))
+        out64 = _time_dtypes(f, (mu, m, eta), runs, n_points, row)
+        at_ref = np.asarray(f(*(jnp.asarray(x) for x in (r_mu, r_m, r_eta))))
+        row["err_ref"] = float(np.max(np.abs(at_ref - ref)))
+        row["err_high"] = float(np.max(np.abs(out64 - high_val)))
         check(row, f)
         rows.append(row)
         if verbose:
@@ -157,15 +166,7 @@ def run(n_points: int, n_ref: int, n_grazing: int, runs: int, settings, high=HIG
     # the table, cos traced: a batch of arbitrary directions (the full 3-D table)
     ft = jax.jit(lambda c, mm, e: rho_dt(c, mm, e, method="table"))
     row = {"method": "table, cos traced", "setting": "3-D Chebyshev", "evals": 16**3}
-    for name, dt in (("f64", np.float64), ("f32", np.float32)):
-        args = tuple(jnp.asarray(x, dt) for x in (t_mu, t_m, t_eta))
-        med, lo, hi = _timed(ft, args, runs)
-        row[name] = (med / n_points * 1e6, lo / n_points * 1e6, hi / n_points * 1e6)
-        out = np.asarray(ft(*args), np.float64)
-        if name == "f64":
-            f64 = out
-        else:
-            row["rel32"] = float(np.max(np.abs(out - f64) / np.abs(f64)))
+    _time_dtypes(ft, (t_mu, t_m, t_eta), runs, n_points, row)
     check(row, ft)
     row["err_ref"] = row["err_high"] = None  # outside its domain (theta > 75 deg)
     rows.append(row)
@@ -185,15 +186,7 @@ def run(n_points: int, n_ref: int, n_grazing: int, runs: int, settings, high=HIG
     c45 = float(np.cos(np.radians(45.0)))
     fc = jax.jit(lambda mm, e: rho_dt_table(c45, mm, e))
     row = {"method": "table, cos concrete", "setting": "2-D Chebyshev per direction", "evals": 16**2}
-    for name, dt in (("f64", np.float64), ("f32", np.float32)):
-        args = tuple(jnp.asarray(x, dt) for x in (t_m, t_eta))
-        med, lo, hi = _timed(fc, args, runs)
-        row[name] = (med / n_points * 1e6, lo / n_points * 1e6, hi / n_points * 1e6)
-        out = np.asarray(fc(*args), np.float64)
-        if name == "f64":
-            f64 = out
-        else:
-            row["rel32"] = float(np.max(np.abs(out - f64) / np.abs(f64)))
+    _time_dtypes(fc, (t_m, t_eta), runs, n_points, row)
     for name, dt in (("f64", np.float64), ("f32", np.float32)):
         # the direction is a geometry constant (a Python float, contracted in float64); m and eta in the dtype
         got = per_direction(rt_mu, jnp.asarray(rt_m, dt), jnp.asarray(rt_eta, dt))

@@ -126,15 +126,18 @@ def torrance_sparrow_rf(wi, wo, m, eta):
     return math.pi * d * g * fresnel(oh, eta) / (4 * ci * co)
 
 
-def dipole_disk(a, sigma_a, sigma_s, eta):
-    """(alpha'/2) sum_z [e^{-s z} - z e^{-s d}/d], d = sqrt(a^2 + z^2), in the package's cancellation-free form."""
+def _dipole_sources(sigma_a, sigma_s, eta):
+    """alpha', sigma_tr and the depths (z_r, z_v) of the real and virtual sources of Eq. (4)."""
     sigma_t = sigma_a + sigma_s
-    alpha = sigma_s / sigma_t
-    s_tr = np.sqrt(3 * sigma_a * sigma_t)
     fdr = -1.440 / eta**2 + 0.710 / eta + 0.668 + 0.0636 * eta
     A = (1 + fdr) / (1 - fdr)
     zr = 1 / sigma_t
-    zv = zr * (1 + 4 * A / 3)
+    return sigma_s / sigma_t, np.sqrt(3 * sigma_a * sigma_t), (zr, zr * (1 + 4 * A / 3))
+
+
+def dipole_disk(a, sigma_a, sigma_s, eta):
+    """(alpha'/2) sum_z [e^{-s z} - z e^{-s d}/d], d = sqrt(a^2 + z^2), in the package's cancellation-free form."""
+    alpha, s_tr, (zr, zv) = _dipole_sources(sigma_a, sigma_s, eta)
     out = 0.0
     for z in (zr, zv):
         d = np.sqrt(a * a + z * z)
@@ -214,13 +217,7 @@ class NumpyModel:
 
 
 def _total(sigma_a, sigma_s, eta):
-    sigma_t = sigma_a + sigma_s
-    alpha = sigma_s / sigma_t
-    s_tr = np.sqrt(3 * sigma_a * sigma_t)
-    fdr = -1.440 / eta**2 + 0.710 / eta + 0.668 + 0.0636 * eta
-    A = (1 + fdr) / (1 - fdr)
-    zr = 1 / sigma_t
-    zv = zr * (1 + 4 * A / 3)
+    alpha, s_tr, (zr, zv) = _dipole_sources(sigma_a, sigma_s, eta)
     return 0.5 * alpha * (np.exp(-s_tr * zr) + np.exp(-s_tr * zv))
 
 

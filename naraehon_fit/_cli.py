@@ -26,15 +26,24 @@ __all__ = ["main"]
 _T_START = time.perf_counter()
 
 
-def _enable_compilation_cache() -> str | None:
-    import jax
-
+def compilation_cache_dir() -> str | None:
+    """The folder of JAX's persistent compilation cache: ``$NARAEHON_FIT_CACHE_DIR`` (``off``, ``none``, ``0`` or
+    empty: none), else ``$XDG_CACHE_HOME/naraehon_fit/jax`` (default ``~/.cache/naraehon_fit/jax``)."""
     d = os.environ.get("NARAEHON_FIT_CACHE_DIR")
     if d is not None and d.strip().lower() in ("", "off", "none", "0"):
         return None
     if d is None:
         base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
         d = os.path.join(base, "naraehon_fit", "jax")
+    return d
+
+
+def _enable_compilation_cache() -> str | None:
+    import jax
+
+    d = compilation_cache_dir()
+    if d is None:
+        return None
     try:
         os.makedirs(d, exist_ok=True)
         jax.config.update("jax_compilation_cache_dir", d)

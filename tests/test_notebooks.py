@@ -25,6 +25,7 @@ import sys
 import pytest
 
 from conftest import REPO, SHARED
+from naraehon_fit._cli import compilation_cache_dir
 
 NB_DIR = REPO / "notebooks"
 NAMES = ("01_spectra.ipynb", "02_fit_and_posterior.ipynb", "03_grain_mapping_and_export.ipynb")
@@ -117,16 +118,6 @@ def test_the_private_api_check_can_fail():
         assert not _PRIVATE.search(src), src
 
 
-def _jax_cache_dir() -> str | None:
-    d = os.environ.get("NARAEHON_FIT_CACHE_DIR")
-    if d is not None and d.strip().lower() in ("", "off", "none", "0"):
-        return None
-    if d is None:
-        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-        d = os.path.join(base, "naraehon_fit", "jax")
-    return d
-
-
 def _errors(nb) -> list[str]:
     out = []
     for i, cell in enumerate(nb.cells):
@@ -148,7 +139,7 @@ def test_notebook_runs_from_a_clean_kernel(name, tmp_path, monkeypatch):
     monkeypatch.setenv("NARAEHON_DATA", str(SHARED / "data"))
     monkeypatch.setenv("NARAEHON_NOTEBOOK_OUT", str(out))
     monkeypatch.setenv("PYTHONDONTWRITEBYTECODE", "1")
-    cache = _jax_cache_dir()
+    cache = compilation_cache_dir()
     if cache is not None:
         os.makedirs(cache, exist_ok=True)
         monkeypatch.setenv("JAX_COMPILATION_CACHE_DIR", cache)

@@ -94,13 +94,17 @@ def _chebyshev_np(x: float, n: int) -> np.ndarray:
     return np.cos(np.arange(n) * np.arccos(np.clip(x, -1.0, 1.0)))
 
 
+@functools.lru_cache(maxsize=64)
 def _contract_cos(cos_theta: float) -> np.ndarray:
-    """Coefficients over (ln m, eta) for one fixed, concrete cos(theta): the c axis contracted in NumPy."""
+    """Coefficients over (ln m, eta) for one fixed, concrete cos(theta): the c axis contracted in NumPy (cached:
+    eager calls at a measurement geometry repeat it)."""
     t = _table()
     edges = t["c_edges"]
     i = int(np.clip(np.searchsorted(edges[1:-1], cos_theta, side="right"), 0, edges.size - 2))
     x = 2.0 * (cos_theta - edges[i]) / (edges[i + 1] - edges[i]) - 1.0
-    return np.einsum("abijk,i->abjk", t["coefs"][i], _chebyshev_np(x, t["coefs"].shape[3]))
+    out = np.einsum("abijk,i->abjk", t["coefs"][i], _chebyshev_np(x, t["coefs"].shape[3]))
+    out.setflags(write=False)
+    return out
 
 
 def _concrete_scalar(x) -> float | None:
@@ -172,10 +176,9 @@ def rho_dt_table(
         shape = c.shape
         flat = tuple(jnp.ravel(a) for a in (c, lnm, e))
         if flat[0].size > _BATCH:
-            val = jax.lax.map(lambda a: one(a), flat, batch_size=_BATCH).reshape(shape)
+            val = jax.lax.map(one, flat, batch_size=_BATCH).reshape(shape)
         else:
             val = one(flat).reshape(shape)
-        m, tail = jnp.broadcast_arrays(m, tail)
     return 1.0 - (1.0 - val) * tail
 
 
