@@ -40,6 +40,7 @@ from ._grain import grain_size_um as _table_size
 from ._measurement import Measurement
 from ._model import PigmentParameters, predict_spectrum, resolve_rho_dt_method
 from ._options import FitOptions, ModelOptions
+from ._program_cache import call_cached
 
 __all__ = [
     "FitProblem",
@@ -707,6 +708,49 @@ def _residual_function(problem: FitProblem):
     return residuals, plain, jacobian
 
 
+def _gauss_newton_decrease(jac, r, rcond):
+    """The cost decrease that one full (rank-truncated) Gauss--Newton step from here predicts:
+    1/2 |P r|^2 with P the projector onto the range of the Jacobian (singular values above rcond * the largest).
+    Zero at a stationary point of the cost; small where only undetermined directions still move."""
+    u, sv, _ = jnp.linalg.svd(jac, full_matrices=False)
+    keep = sv > rcond * sv[0]
+    proj = jnp.where(keep, u.T @ r, 0.0)
+    return 0.5 * jnp.sum(proj * proj)
+
+
+def _residual_variance(costs, problem: FitProblem, fit: FitOptions):
+    """The variance unit of the stationarity test: 1 for std-weighted residuals (the cost is chi^2 / 2), else
+    the residual variance 2 cost / (n - p) of each run."""
+    if problem.weighted:
+        return jnp.ones_like(costs)
+    return 2.0 * costs / max(problem.n_data - problem.param.size, 1)
+
+
+# XLA's CPU backend at LLVM optimisation level 0: the solve program (two solver loops around the model and its
+# Jacobian) compiles ~35 % faster (12.7 -> 8.4 s CPU for the gunjo config) and runs ~1.7x slower (tens of ms):
+# a fit is compiled once per problem and run once, so compile time is what a user waits for.
+SOLVE_COMPILER_OPTIONS = {"xla_backend_optimization_level": 0}
+
+
+def _program_parts(problem: FitProblem, fit: FitOptions) -> list[bytes | str]:
+    """Everything the solve program of :func:`_make_solve` closes over (its key in the program cache): the
+    options, the parametrisation (grid, bases, names), the grain sizes and geometries, the rho_dt method. The
+    data and weights are arguments of the program, not part of it."""
+    param = problem.param
+    parts: list[bytes | str] = [
+        "fit-solve-v1", fit.model_dump_json(), param.model.model_dump_json(), repr(param.d_ref_um),
+        repr(param.n_scales), repr(param.names), repr(sorted((k, v.start, v.stop) for k, v in param.slices.items())),
+        np.ascontiguousarray(param.wavelength_nm).tobytes(), np.ascontiguousarray(problem.d_um).tobytes(),
+        problem.rho_dt_method, repr(problem.weighted), repr(len(problem.measurements)),
+    ]
+    for b in (param.basis, param.basis_s):
+        parts.append(b"none" if b is None else np.ascontiguousarray(b).tobytes() + repr(b.shape).encode())
+    for g in problem.groups:
+        parts += [repr(g.geometry), np.ascontiguousarray(g.index).tobytes(), np.ascontiguousarray(g.d_um).tobytes(),
+                  np.ascontiguousarray(g.scale_index).tobytes()]
+    return parts
+
+
 def _make_solve(problem: FitProblem, fit: FitOptions) -> Callable:
     """One jitted program: (y, weight, start offsets) -> per start: theta, result code, steps, cost; for the best
     start: the residuals, the Jacobian and the physical quantities with their Jacobian."""
@@ -730,7 +774,7 @@ def _make_solve(problem: FitProblem, fit: FitOptions) -> Callable:
         # The pytree order (sorted keys), the same as jax.eval_shape's dict in fit_pigment.
         return jnp.concatenate([jnp.ravel(v) for v in jax.tree_util.tree_leaves(problem.param.quantities(theta))])
 
-    @jax.jit
+    @functools.partial(jax.jit, compiler_options=SOLVE_COMPILER_OPTIONS)
     def solve(y, w, offsets):
         theta0 = _start_theta_traced(problem, fit, y)
         starts = theta0[None, :] + offsets
@@ -744,14 +788,22 @@ def _make_solve(problem: FitProblem, fit: FitOptions) -> Callable:
         thetas, codes, steps, costs, rs, jacs = (
             jnp.concatenate([ps[i] for ps in per_solver], axis=0) for i in range(6)
         )
+        decrease = jax.vmap(functools.partial(_gauss_newton_decrease, rcond=fit.rcond))(jacs, rs)
         ok = codes == optx.RESULTS.successful._value
-        best = jnp.argmin(jnp.where(ok, costs, jnp.inf))
-        best = jnp.where(jnp.any(ok), best, jnp.argmin(costs))
+        stationary = (
+            (codes == optx.RESULTS.nonlinear_max_steps_reached._value)
+            & (decrease <= fit.stationary_tol * _residual_variance(costs, problem, fit))
+            & (fit.stationary_tol > 0)
+        )
+        usable = ok | stationary
+        best = jnp.argmin(jnp.where(usable, costs, jnp.inf))
+        best = jnp.where(jnp.any(usable), best, jnp.argmin(costs))
         theta = thetas[best]
         r = rs[best]
         pred = y + jnp.reshape(r, y.shape) / w
         return dict(
             theta0=theta0, thetas=thetas, codes=codes, steps=steps, costs=costs, best=best, r=r, jac=jacs[best],
+            decrease=decrease, stationary=stationary, succeeded=ok,
             q=flat_q(theta), jq=jax.jacfwd(flat_q)(theta), pred=pred,
         )
 
@@ -975,16 +1027,27 @@ def fit_pigment(
     say(f"solving {problem.param.size} parameters on {problem.n_data} data points ({fit.solver}, "
         f"{n_starts} start{'s' if n_starts > 1 else ''})")
     t1 = time.perf_counter()
-    solve = _make_solve(problem, fit)
-    out = solve(jnp.asarray(problem.y, dtype), jnp.asarray(problem.weight, dtype), jnp.asarray(offsets, dtype))
+    args = (jnp.asarray(problem.y, dtype), jnp.asarray(problem.weight, dtype), jnp.asarray(offsets, dtype))
+    cache_info: dict[str, str] = {}
+    out = call_cached(
+        lambda: _make_solve(problem, fit), _program_parts(problem, fit), *args, stats=cache_info,
+        compiler_options=SOLVE_COMPILER_OPTIONS,
+    )
     out = {k: np.asarray(v) for k, v in jax.block_until_ready(out).items()}
     timings["solve_s"] = time.perf_counter() - t1
+    timings["program_cache"] = cache_info["program_cache"]
     best = int(out["best"])
-    import optimistix as optx
-
-    ok_code = int(optx.RESULTS.successful._value)
     codes, steps, costs, thetas = out["codes"], out["steps"], out["costs"], out["thetas"]
-    code = int(codes[best])
+    succeeded, stationary, decrease = out["succeeded"], out["stationary"], out["decrease"]
+
+    def status(i: int) -> str:
+        if succeeded[i]:
+            return "successful"
+        if stationary[i]:
+            return (f"stationary: max_steps reached, but a Gauss-Newton step would lower the cost by only "
+                    f"{float(decrease[i]):.3g} (fit.stationary_tol = {fit.stationary_tol:g} residual variances)")
+        return _status_message(int(codes[i]))
+
     solver_stats = {
         "solver": SOLVER_NAMES[runs[best][0]],
         "solvers_run": [SOLVER_NAMES[k] for k in keys],
@@ -993,19 +1056,25 @@ def fit_pigment(
         "rtol": fit.rtol,
         "atol": fit.atol,
         "max_steps": fit.max_steps,
+        "stationary_tol": fit.stationary_tol,
         "starts": n_starts,
         "best_start": runs[best][1],
         "steps": int(steps[best]),
-        "status": _status_message(code),
+        "status": status(best),
+        "stationary": bool(stationary[best]),
+        "predicted_decrease": float(decrease[best]),
         "per_start": [
-            {"solver": SOLVER_NAMES[k], "start": i, "steps": int(st), "cost": float(c), "status": _status_message(cd)}
-            for (k, i), st, c, cd in zip(runs, steps, costs, codes)
+            {"solver": SOLVER_NAMES[k], "start": i, "steps": int(steps[j]), "cost": float(costs[j]),
+             "predicted_decrease": float(decrease[j]), "status": status(j)}
+            for j, (k, i) in enumerate(runs)
         ],
     }
-    if code != ok_code or not np.all(np.isfinite(thetas[best])) or not math.isfinite(float(costs[best])):
+    usable = bool(succeeded[best]) or bool(stationary[best])
+    if not usable or not np.all(np.isfinite(thetas[best])) or not math.isfinite(float(costs[best])):
         raise FitFailed(
             f"{' and '.join(solver_stats['solvers_run'])} did not converge from any of {n_starts} start(s): "
-            f"{solver_stats['status']} after {int(steps[best])} steps (max_steps={fit.max_steps})",
+            f"{solver_stats['status']} after {int(steps[best])} steps (max_steps={fit.max_steps}; a further "
+            f"Gauss-Newton step would lower the cost by {float(decrease[best]):.3g}, above fit.stationary_tol)",
             status=solver_stats["status"],
             steps=int(steps[best]),
         )

@@ -125,7 +125,13 @@ class FitOptions(_Strict):
             0.00391 and Dogleg at 0.00255, and on noise-free wide-illumination data LM stalls with beta at its
             bound where Dogleg reaches the exact solution (BENCHMARKS.md, "fit").
         rtol, atol: the solver's relative/absolute tolerances on steps and on the cost.
-        max_steps: iteration cap; hitting it is a failed fit.
+        max_steps: iteration cap. A run that reaches it has failed, unless it is stationary (below).
+        stationary_tol: a run that reaches ``max_steps`` is still accepted (status "stationary") when one more
+            full Gauss--Newton step from its end would lower the cost by at most ``stationary_tol`` residual
+            variances (chi^2 / 2 units for std-weighted residuals; 0.05 is a chi^2 change of 0.1, a tenth of what
+            separates 1 sigma). This is the case of a fit whose cost has converged while a parameter keeps
+            creeping towards a bound along a direction the data do not determine (the trust-region solvers'
+            step-size test then never passes). 0 disables it.
         multistart: number of starts (1 = the data-driven start only; others perturb its length scale and
             scalar parameters deterministically from ``seed``).
         seed: seed of the extra starts.
@@ -140,6 +146,7 @@ class FitOptions(_Strict):
     rtol: float = Field(default=1e-8, gt=0)
     atol: float = Field(default=1e-10, gt=0)
     max_steps: int = Field(default=1000, ge=1)
+    stationary_tol: float = Field(default=0.05, ge=0)
     multistart: int = Field(default=1, ge=1)
     seed: int = 0
     weighting: Literal["std", "none"] = "std"

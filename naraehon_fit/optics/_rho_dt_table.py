@@ -74,18 +74,26 @@ def in_table_domain(cos_theta: float, eta_lo: float, eta_hi: float) -> bool:
     return bool(c0 <= cos_theta <= c1 and e0 <= eta_lo and eta_hi <= e1)
 
 
-def _chebyshev(x, n: int):
-    """T_0..T_{n-1}(x) stacked on a new last axis (three-term recurrence: smooth gradients, also at |x| = 1)."""
-    t = [jnp.ones_like(x), x]
-    for _ in range(n - 2):
-        t.append(2.0 * x * t[-1] - t[-2])
-    return jnp.stack(t[:n], axis=-1)
+def _clenshaw(a, x):
+    """sum_k a[..., k] T_k(x) by Clenshaw's recurrence, ``x`` broadcasting against ``a[..., 0]``.
+
+    The same polynomial as contracting the coefficients with the stacked T_0..T_{n-1}(x), but with one output
+    instead of n: XLA compiles it several times faster (the stacked recurrence was most of the fit's compile
+    time), and it runs faster too.
+    Only products and sums: exact derivatives everywhere, also at |x| = 1."""
+    b1 = jnp.zeros_like(a[..., 0] * x)
+    b2 = b1
+    for k in range(a.shape[-1] - 1, 0, -1):
+        b1, b2 = a[..., k] + 2.0 * x * b1 - b2, b1
+    return a[..., 0] + x * b1 - b2
 
 
 def _locate(v, edges: np.ndarray):
     """Patch index and local coordinate in [-1, 1] of v (already inside [edges[0], edges[-1]])."""
     e = jnp.asarray(edges, v.dtype)
-    i = jnp.clip(jnp.searchsorted(e[1:-1], v, side="right"), 0, edges.size - 2)
+    # A handful of edges: comparing against all of them compiles to a few element-wise ops (the default
+    # 'scan' search is a loop, several times slower to compile).
+    i = jnp.clip(jnp.searchsorted(e[1:-1], v, side="right", method="compare_all"), 0, edges.size - 2)
     lo, hi = e[i], e[i + 1]
     return i, 2.0 * (v - lo) / (hi - lo) - 1.0
 
@@ -141,7 +149,6 @@ def rho_dt_table(
     m = jnp.asarray(roughness, dtype)
     e = jnp.asarray(eta, dtype)
     lnm_edges, eta_edges = t["lnm_edges"], t["eta_edges"]
-    n = t["coefs"].shape[-1]
     m_lo, m_hi = float(np.exp(lnm_edges[0])), float(np.exp(lnm_edges[-1]))
     # Double where: the table's argument stays in range, and so do the gradients of log and of the tail factor.
     inside_lo = m > m_lo
@@ -157,7 +164,7 @@ def rho_dt_table(
         im, xm = _locate(lnm, lnm_edges)
         ie, xe = _locate(e, eta_edges)
         block = coefs[im, ie]
-        val = jnp.einsum("...jk,...j,...k->...", block, _chebyshev(xm, n), _chebyshev(xe, n))
+        val = _clenshaw(_clenshaw(block, xe[..., None]), xm)  # block[..., j, k]: j over ln m, k over eta
     else:
         c = jnp.asarray(cos_theta, dtype)
         c, lnm, e = jnp.broadcast_arrays(c, lnm, e)
@@ -169,9 +176,8 @@ def rho_dt_table(
             im, xm = _locate(ll, lnm_edges)
             ie, xe = _locate(ee, eta_edges)
             block = coefs[ic, im, ie]
-            return jnp.einsum(
-                "...ijk,...i,...j,...k->...", block, _chebyshev(xc, n), _chebyshev(xm, n), _chebyshev(xe, n)
-            )
+            # block[..., i, j, k]: i over cos, j over ln m, k over eta
+            return _clenshaw(_clenshaw(_clenshaw(block, xe[..., None, None]), xm[..., None]), xc)
 
         shape = c.shape
         flat = tuple(jnp.ravel(a) for a in (c, lnm, e))
