@@ -120,10 +120,12 @@ class FitOptions(_Strict):
     Attributes:
         wavelength_nm: the fit grid.
         solver: ``both`` (default: Levenberg--Marquardt and Dogleg from every start, the lowest cost kept),
-            ``lm`` or ``dogleg`` alone. Both, because neither finds the better local minimum everywhere: on the
-            shipped gunjo set LM ends at cost 103.2 and Dogleg at 109.6, on the USGS malachite series LM at
-            0.00391 and Dogleg at 0.00255, and on noise-free wide-illumination data LM stalls with beta at its
-            bound where Dogleg reaches the exact solution (BENCHMARKS.md, "fit").
+            ``lm`` or ``dogleg`` alone. Both, because neither finds the better minimum everywhere: on the shipped
+            gunjo set LM stops in a local minimum at cost 816 where Dogleg reaches 148.8 (its stationary end, see
+            ``stationary_tol``), on the USGS malachite series Dogleg also ends lower, and on noise-free
+            wide-illumination data LM stalls with beta at its bound where Dogleg reaches the exact solution;
+            with the earlier per-wavelength gunjo model LM was the better one (103.2 against 109.6; BENCHMARKS.md,
+            "fit").
         rtol, atol: the solver's relative/absolute tolerances on steps and on the cost.
         max_steps: iteration cap. A run that reaches it has failed, unless it is stationary (below).
         stationary_tol: a run that reaches ``max_steps`` is still accepted (status "stationary") when one more
@@ -131,7 +133,9 @@ class FitOptions(_Strict):
             variances (chi^2 / 2 units for std-weighted residuals; 0.05 is a chi^2 change of 0.1, a tenth of what
             separates 1 sigma). This is the case of a fit whose cost has converged while a parameter keeps
             creeping towards a bound along a direction the data do not determine (the trust-region solvers'
-            step-size test then never passes). 0 disables it.
+            step-size test then never passes): the shipped gunjo fit's Dogleg run ends so, its sigma_s' running to
+            the upper bound, with a predicted decrease of ~0.001 after 2000 steps (0.025-0.035 after 1000). 0 disables
+            it.
         multistart: number of starts (1 = the data-driven start only; others perturb its length scale and
             scalar parameters deterministically from ``seed``).
         seed: seed of the extra starts.
@@ -145,7 +149,7 @@ class FitOptions(_Strict):
     solver: Literal["both", "lm", "dogleg"] = "both"
     rtol: float = Field(default=1e-8, gt=0)
     atol: float = Field(default=1e-10, gt=0)
-    max_steps: int = Field(default=1000, ge=1)
+    max_steps: int = Field(default=2000, ge=1)
     stationary_tol: float = Field(default=0.05, ge=0)
     multistart: int = Field(default=1, ge=1)
     seed: int = 0
