@@ -370,10 +370,13 @@ for m in measurements:
 * `scattering`: σ_s′ ∝ (d_ref/d)^γ, γ fitted, no darkening factor.
 
 A law that only scales R_d cannot move a spectral peak; `scattering` changes the albedo with the size.
-Look at the roughness exponent β as well: these records were taken at a (assumed) 30°/0° geometry, far from
-the specular direction, where the rough boundary matters little, so the data constrain the roughness law
-weakly. A β at its bound (±3) means the fit pushed the roughness law as far as it may go; the Beckmann m that
-such a fit predicts for coarse grains (`roughness_m` in the export below) is then not a measured quantity.'''),
+Look at the roughness exponent β as well. At the (assumed) 30°/0° geometry the half vector lies 15° from the
+normal, so the rough boundary's glint is largest near m = tan 15° ≈ 0.27 and fades for rougher or smoother
+surfaces: the roughness law shows in the data as a white, desaturating addition, and three or four fractions
+constrain it only weakly. That is why the shipped config fixes β = −1 (chosen from the full series; see its
+comments). A β at its bound (±3) in a free fit means the fit pushed the roughness law as far as it may go; the
+Beckmann m that such a fit predicts for coarse grains (`roughness_m` in the export below) is then not a
+measured quantity.'''),
         ("code", r'''
 laws = nf.compare_laws(measurements, cfg.model, fit_options)
 print(f"{'law':12s} {'cost':>10s} {'BIC':>10s} {'params':>7s} {'median dE2000':>14s} {'max dE2000':>11s} {'steps':>6s}")
