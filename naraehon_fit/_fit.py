@@ -552,7 +552,9 @@ def _start_theta_traced(problem: FitProblem, fit: FitOptions, y):
         d = jnp.asarray(g.d_um, dt)[:, None]
         rough = m0 * (d / param.d_ref_um) ** beta0
         wide = dataclasses.replace(g.geometry, spot_radius_mm=None)
-        spec, sub = reflectance_components(wide, tiny, 1.0, eta0, rough, m.beckmann_normalization)
+        spec, sub = reflectance_components(
+            wide, tiny, 1.0, eta0, rough, m.beckmann_normalization, rho_dt_method=problem.rho_dt_method
+        )
         trans = sub / dipole_total(tiny, 1.0, eta0)
         est = (y[jnp.asarray(g.index)] - spec) / trans
         for row, j in enumerate(g.index):
