@@ -76,8 +76,9 @@ measurements:
 #   74-250 um), so its prediction is where that shows.
 #   Left-out predictions (BENCHMARKS.md, "fit"): dE2000 1.41 (< 74 um) and 1.65 (74-250 um) with beta = -1,
 #   against 2.54 and 2.38 with beta free; beta in [-1.2, -1.0] keeps both <= 2, beta = -0.8 does not (1.66, 5.40).
-#   The assumed size of the < 74 um fraction matters as much: 14.5 um (with 128 and 495 um for the coarser fractions, volume-weighted harmonic
-#   means of log-uniform fractions) gives 1.68 / 1.21, 10 um or 30 um give 2.58 / 7.62 and 1.96 / 8.23.
+#   The assumed size of the < 74 um fraction matters as much: 14.5 um (with 128 and 495 um for the coarser
+#   fractions, volume-weighted harmonic means of log-uniform fractions) gives 1.68 / 1.21, 10 um or 30 um give
+#   2.58 / 7.62 and 1.96 / 8.23.
 model:
   grain_law: scattering
   beckmann_normalization: unit
