@@ -710,14 +710,23 @@ def _residual_function(problem: FitProblem):
     return residuals, plain, jacobian
 
 
-def _gauss_newton_decrease(jac, r, rcond):
-    """The cost decrease that one full (rank-truncated) Gauss--Newton step from here predicts:
-    1/2 |P r|^2 with P the projector onto the range of the Jacobian (singular values above rcond * the largest).
-    Zero at a stationary point of the cost; small where only undetermined directions still move."""
+def _gauss_newton_decrease(jac, r, rcond, max_step=1.0):
+    """The cost decrease that a Gauss--Newton step from here predicts, each of its components along the right
+    singular vectors v_k of the Jacobian limited to ``max_step`` (in the unconstrained parameters theta).
+
+    With J = U S V^T and g = U^T r, the linear model's cost along v_k is 1/2 (g_k + s_k t)^2: the unlimited step
+    t = -g_k / s_k gains g_k^2 / 2 (the whole Gauss--Newton decrease is 1/2 |P r|^2, P the projector onto the
+    Jacobian's range), a step limited to |t| <= T gains |g_k| s_k T - s_k^2 T^2 / 2. The limit keeps a direction
+    the data hardly determine (s_k tiny, where the linear model would ask for a step of tens of units, i.e. many
+    e-folds of a bounded parameter's odds or scale) from counting with a gain that no nearby point offers.
+    Directions with s_k <= rcond * s_max are left out. Zero at a stationary point of the cost."""
     u, sv, _ = jnp.linalg.svd(jac, full_matrices=False)
     keep = sv > rcond * sv[0]
-    proj = jnp.where(keep, u.T @ r, 0.0)
-    return 0.5 * jnp.sum(proj * proj)
+    g = jnp.abs(u.T @ r)
+    s_safe = jnp.where(keep, sv, 1.0)
+    within = g <= s_safe * max_step
+    gain = jnp.where(within, 0.5 * g * g, g * s_safe * max_step - 0.5 * (s_safe * max_step) ** 2)
+    return jnp.sum(jnp.where(keep, gain, 0.0))
 
 
 def _residual_variance(costs, problem: FitProblem, fit: FitOptions):
@@ -1046,8 +1055,9 @@ def fit_pigment(
         if succeeded[i]:
             return "successful"
         if stationary[i]:
-            return (f"stationary: max_steps reached, but a Gauss-Newton step would lower the cost by only "
-                    f"{float(decrease[i]):.3g} (fit.stationary_tol = {fit.stationary_tol:g} residual variances)")
+            return (f"stationary: max_steps reached, but a Gauss-Newton step (at most one unit per direction) "
+                    f"would lower the cost by only {float(decrease[i]):.3g} (fit.stationary_tol = "
+                    f"{fit.stationary_tol:g} residual variances)")
         return _status_message(int(codes[i]))
 
     solver_stats = {

@@ -128,14 +128,16 @@ class FitOptions(_Strict):
             "fit").
         rtol, atol: the solver's relative/absolute tolerances on steps and on the cost.
         max_steps: iteration cap. A run that reaches it has failed, unless it is stationary (below).
-        stationary_tol: a run that reaches ``max_steps`` is still accepted (status "stationary") when one more
-            full Gauss--Newton step from its end would lower the cost by at most ``stationary_tol`` residual
-            variances (chi^2 / 2 units for std-weighted residuals; 0.05 is a chi^2 change of 0.1, a tenth of what
-            separates 1 sigma). This is the case of a fit whose cost has converged while a parameter keeps
-            creeping towards a bound along a direction the data do not determine (the trust-region solvers'
-            step-size test then never passes): the shipped gunjo fit's Dogleg run ends so, its sigma_s' running to
-            the upper bound, with a predicted decrease of ~0.001 after 2000 steps (0.025-0.035 after 1000). 0 disables
-            it.
+        stationary_tol: a run that reaches ``max_steps`` is still accepted (status "stationary") when a
+            Gauss--Newton step from its end, limited to one unit of the unconstrained parameters along each
+            singular direction of the Jacobian (an e-fold of a bounded parameter's odds or scale), would lower the
+            cost by at most ``stationary_tol`` residual variances (chi^2 / 2 units for std-weighted residuals).
+            Along a well-determined direction the step is |u_k . r| standard deviations and the gain half its
+            square: 0.01 bounds such steps by 0.14 sigma. This is the case of a fit whose cost has converged while
+            a parameter keeps creeping towards a bound along a direction the data hardly determine (the
+            trust-region solvers' step-size test then never passes; the unlimited Gauss--Newton step there would
+            be tens of units): the shipped gunjo fit's Dogleg run ends so, its sigma_s' running to the upper bound.
+            0 disables it.
         multistart: number of starts (1 = the data-driven start only; others perturb its length scale and
             scalar parameters deterministically from ``seed``).
         seed: seed of the extra starts.
@@ -150,7 +152,7 @@ class FitOptions(_Strict):
     rtol: float = Field(default=1e-8, gt=0)
     atol: float = Field(default=1e-10, gt=0)
     max_steps: int = Field(default=2000, ge=1)
-    stationary_tol: float = Field(default=0.05, ge=0)
+    stationary_tol: float = Field(default=0.01, ge=0)
     multistart: int = Field(default=1, ge=1)
     seed: int = 0
     weighting: Literal["std", "none"] = "std"

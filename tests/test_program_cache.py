@@ -74,15 +74,36 @@ def test_program_key_covers_options_and_shapes():
 
 @pytest.mark.parametrize("rank", [5, 3])
 def test_gauss_newton_decrease_against_lstsq(rank):
+    """Unlimited step: the decrease of NumPy's least-squares step (rank-deficient Jacobians included)."""
     rng = np.random.default_rng(rank)
     jac = rng.normal(size=(40, rank)) @ rng.normal(size=(rank, 5))  # rank-deficient when rank < 5
     r = rng.normal(size=40)
     step, *_ = np.linalg.lstsq(jac, -r, rcond=None)
     expect = 0.5 * (r @ r) - 0.5 * np.sum((r + jac @ step) ** 2)
-    got = float(_gauss_newton_decrease(jac, r, rcond=1e-10))
+    got = float(_gauss_newton_decrease(jac, r, rcond=1e-10, max_step=np.inf))
     assert got == pytest.approx(expect, rel=1e-10)
     # at a least-squares solution nothing is left to gain
     assert float(_gauss_newton_decrease(jac, r + jac @ step, rcond=1e-10)) < 1e-20
+
+
+def test_gauss_newton_decrease_limited_step_against_bounded_lsq():
+    """Step limited per singular direction: the decrease of SciPy's bounded linear least squares in the
+    singular basis (|t_k| <= T), with one nearly undetermined direction whose free step would be huge."""
+    from scipy.optimize import lsq_linear
+
+    rng = np.random.default_rng(3)
+    q, _ = np.linalg.qr(rng.normal(size=(30, 4)))
+    v, _ = np.linalg.qr(rng.normal(size=(4, 4)))
+    sv = np.array([50.0, 5.0, 0.5, 0.004])
+    jac = (q * sv) @ v.T
+    r = rng.normal(size=30)
+    for limit in (1.0, 0.3):
+        a = q * sv  # J in the singular basis: J v_k = s_k q_k
+        sol = lsq_linear(a, -r, bounds=(-limit, limit), method="bvls", tol=1e-14)
+        expect = 0.5 * (r @ r) - 0.5 * np.sum((r + a @ sol.x) ** 2)
+        got = float(_gauss_newton_decrease(jac, r, rcond=1e-10, max_step=limit))
+        assert got == pytest.approx(expect, rel=1e-9, abs=1e-14)
+        assert got < float(_gauss_newton_decrease(jac, r, rcond=1e-10, max_step=np.inf))
 
 
 def test_stopped_early_is_not_stationary(series):
