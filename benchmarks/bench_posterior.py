@@ -6,11 +6,15 @@ and ESS per second of emcee and NUTS on the same problem.
 
 Measurements (each repeated ``--repeats`` times; medians with min/max reported):
 
+0. ``cli``: ``fit-pigment --config configs/gunjo.yaml`` in fresh processes (after one cache-warming run): the
+   posterior step's time from fit.json, converged, steps, tau, min ESS.
 1. ``gunjo``: configs/gunjo.yaml (SYNTHETIC data), least-squares fit, then the posterior with the config's
-   default posterior options (emcee, ``parametrisation: auto``): wall time of the posterior step (compilation
-   included), converged, min ESS over the sampled parameters and the reported physical quantities.
-2. ``vectorize``: the same log-density, emcee for a fixed number of steps with ``vectorize=True`` (one vmapped
-   call per half-ensemble) and with one jitted call per walker; the ratio of the times per step.
+   default posterior options (emcee, ``parametrisation: auto``), in this process (the persistent compilation
+   cache is not turned on here, so every repeat compiles): wall time of the posterior step, converged, min ESS
+   over the sampled parameters and the reported physical quantities.
+2. ``vectorize``: the same log-density, moves, walkers, start and number of steps (``--steps``), emcee with
+   ``vectorize=True`` (one vmapped call per half-ensemble) and with one jitted call per walker, both warmed up;
+   the time per step split into the log-probability calls and the rest; the ratio of the times per step.
 3. ``nuts``: NUTS (blackjax) on the same log-density as 1: ESS (min over the sampled parameters) per second,
    compilation included; emcee's ESS per second is in 1 (``emcee_ess_per_s``: min ESS over the sampled
    parameters / (start + sampling) seconds, i.e. without the refit and the summary).
@@ -94,28 +98,106 @@ def bench_gunjo(repeats: int, out_root: pathlib.Path, fitted) -> dict:
             "converged": bool(post.converged), "steps": int(c.samples.shape[0]), "walkers": int(c.samples.shape[1]),
             "ndim": int(c.samples.shape[2]), "acceptance": float(np.mean(c.acceptance)),
             "emcee_ess_per_s": float(np.min(post.ess)) / sampler_s,
+            "tau_checks_s": c.timings.get("tau_checks_s", float("nan")),
         })
+    keys = [k for k in rows[0] if isinstance(rows[0][k], float)]
+    return {"runs": rows, "summary": {k: _stats([r[k] for r in rows]) for k in keys},
+            "moves": [m.model_dump(exclude_none=True) for m in cfg.posterior.moves],
+            "target": "ESS >= 1000 for every reported parameter in <= 60 s"}
+
+
+def bench_cli(repeats: int, out_root: pathlib.Path) -> dict:
+    """``fit-pigment --config configs/gunjo.yaml`` end to end, each repeat a fresh process (the persistent
+    compilation cache on, as the CLI has it, and warmed by a first run that is not counted): the posterior's
+    share of the wall time from fit.json's timings (``posterior_s``: start, sampling and summary), and the
+    convergence and ESS it reports."""
+    import subprocess
+
+    rows = []
+    for r in range(repeats + 1):
+        out = out_root / f"cli{r}"
+        t = time.perf_counter()
+        p = subprocess.run([sys.executable, "-m", "naraehon_fit._cli", "--config", str(REPO / "configs" / "gunjo.yaml"),
+                            "--out", str(out), "--quiet"], cwd=REPO, capture_output=True, text=True)
+        wall = time.perf_counter() - t
+        if p.returncode not in (0, 3):
+            raise RuntimeError(p.stderr[-2000:])
+        doc = json.loads((out / "fit.json").read_text())
+        post = doc["posterior"]
+        tm = post["timings"]
+        row = {"process_wall_s": wall, "posterior_s": doc["timings"]["posterior_s"], "start_s": tm["setup_s"],
+               "sampling_s": tm["sampling_s"], "summary_s": tm["summary_s"], "tau_checks_s": tm.get("tau_checks_s"),
+               "steps": post["steps"], "max_tau": max(post["tau"].values()), "min_ess_reported": post["min_ess"],
+               "converged": post["converged"], "ms_per_step": 1e3 * tm["sampling_s"] / post["steps"],
+               "load_average_1min": os.getloadavg()[0]}
+        if r:  # the first run warms the compilation cache
+            rows.append(row)
     keys = [k for k in rows[0] if isinstance(rows[0][k], float)]
     return {"runs": rows, "summary": {k: _stats([r[k] for r in rows]) for k in keys},
             "target": "ESS >= 1000 for every reported parameter in <= 60 s"}
 
 
-def bench_vectorize(lp, theta0, steps: int, repeats: int) -> dict:
+def bench_vectorize(lp, theta0, steps: int, repeats: int, opts=None) -> dict:
     """emcee for a fixed number of steps, walkers in one vmapped call per half-ensemble vs one jitted call per
-    walker, on the same log-density (compiled before timing)."""
-    from naraehon_fit._posterior import run_emcee
+    walker: the same log-density, moves (the options' ``moves``), walkers, start (the last state of a short
+    run from the posterior mode) and number of steps, both compiled and warmed up before timing, no chain file
+    and no convergence checks. The log-probability calls are timed apart from the rest of the step (emcee's
+    proposals, acceptance and bookkeeping), which vectorizing cannot speed up."""
+    import emcee
+
+    from naraehon_fit._posterior import _emcee_moves, _split_sizes, _walkers, run_emcee
     from naraehon_fit._posterior_options import PosteriorOptions
 
-    opts = PosteriorOptions(convergence={"check_every": max(10, steps), "max_steps": steps})
+    opts = opts or PosteriorOptions()
+    nw = _walkers(opts, lp.ndim)
+    p0 = run_emcee(lp, theta0, opts, max_steps=100).samples[-1]
+    sizes = _split_sizes(nw)
+    y, w = np.asarray(lp.problem.y), np.asarray(lp.problem.weight)
+    import jax.numpy as jnp
+
+    yj, wj = jnp.asarray(y), jnp.asarray(w)
+    batched = lp.numpy_batched(max(sizes), sizes=sizes)
+
+    def single(x):
+        return float(lp.single(np.asarray(x, dtype=np.float64), yj, wj))
+
     out = {}
     for vec in (True, False):
-        run_emcee(lp, theta0, opts, vectorize=vec, max_steps=10)  # compile
-        ts = []
-        for _ in range(repeats):
-            ch = run_emcee(lp, theta0, opts, vectorize=vec, max_steps=steps)
-            ts.append(ch.timings["sampling_s"] / steps)
-        out["vectorized" if vec else "one_walker_at_a_time"] = {"s_per_step": _stats(ts), "walkers": ch.extra["walkers"]}
+        fn = batched if vec else single
+        clock = {"t": 0.0, "calls": 0}
+
+        def timed(x, fn=fn, clock=clock):
+            t = time.perf_counter()
+            r = fn(x)
+            clock["t"] += time.perf_counter() - t
+            clock["calls"] += 1
+            return r
+
+        def run(n, seed):
+            sampler = emcee.EnsembleSampler(nw, lp.ndim, timed, vectorize=vec, moves=_emcee_moves(opts))
+            sampler._random.seed(seed)
+            clock["t"], clock["calls"] = 0.0, 0
+            t = time.perf_counter()
+            sampler.run_mcmc(p0, n, skip_initial_state_check=True)
+            return time.perf_counter() - t
+
+        run(20, 0)  # compile and warm up
+        ts, tl, calls = [], [], []
+        for r in range(repeats):
+            total = run(steps, r)
+            ts.append(total / steps)
+            tl.append(clock["t"] / steps)
+            calls.append(clock["calls"] / steps)
+        out["vectorized" if vec else "one_walker_at_a_time"] = {
+            "s_per_step": _stats(ts), "log_prob_s_per_step": _stats(tl),
+            "other_s_per_step": _stats([a - b for a, b in zip(ts, tl)]),
+            "log_prob_calls_per_step": statistics.median(calls), "walkers": nw,
+        }
     out["speedup"] = out["one_walker_at_a_time"]["s_per_step"]["median"] / out["vectorized"]["s_per_step"]["median"]
+    out["speedup_log_prob_only"] = (out["one_walker_at_a_time"]["log_prob_s_per_step"]["median"]
+                                    / out["vectorized"]["log_prob_s_per_step"]["median"])
+    out["moves"] = [m.model_dump(exclude_none=True) for m in opts.moves]
+    out["steps"] = steps
     out["target"] = ">= 10x"
     return out
 
@@ -162,8 +244,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--smoke", action="store_true", help="tiny problem and chains (a test runs this)")
     ap.add_argument("--repeats", type=int, default=5)
-    ap.add_argument("--steps", type=int, default=200, help="steps of the vectorize comparison")
-    ap.add_argument("--skip", nargs="*", default=[], choices=["gunjo", "vectorize", "ess"])
+    ap.add_argument("--steps", type=int, default=500, help="steps of the vectorize comparison")
+    ap.add_argument("--skip", nargs="*", default=[], choices=["cli", "gunjo", "vectorize", "ess"])
     ap.add_argument("--problem", choices=["gunjo", "small"], default="gunjo",
                     help="problem of the vectorize and ESS/s comparisons (small: the 8-parameter SYNTHETIC case)")
     ap.add_argument("--out", default=None)
@@ -175,10 +257,13 @@ def main(argv=None) -> int:
     lp, theta0, label, fitted = _problem(a.smoke or a.problem == "small")
     result["problem"] = label
     with tempfile.TemporaryDirectory() as tmp:
+        if "cli" not in a.skip and not a.smoke:
+            result["cli"] = bench_cli(repeats, pathlib.Path(tmp))
         if "gunjo" not in a.skip and not a.smoke:
             result["gunjo"] = bench_gunjo(repeats, pathlib.Path(tmp), fitted)
         if "vectorize" not in a.skip:
-            result["vectorize"] = bench_vectorize(lp, theta0, 20 if a.smoke else a.steps, repeats)
+            result["vectorize"] = bench_vectorize(lp, theta0, 20 if a.smoke else a.steps, repeats,
+                                                  None if fitted is None else fitted[0].posterior)
         if "ess" not in a.skip:
             result["nuts"] = bench_nuts(lp, theta0, repeats, a.smoke)
             if a.smoke:

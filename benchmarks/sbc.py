@@ -11,7 +11,7 @@ mode found from the least-squares solution); the burn-in is discarded. Chains th
 convergence rule are kept and counted (``converged_fraction``). The log-density is compiled once: the data enter it as
 arguments.
 
-    python benchmarks/sbc.py [--datasets 50] [--seed 0] [--max-steps 4000] [--out sbc.json]
+    python benchmarks/sbc.py [--datasets 50] [--seed 0] [--max-steps 8000] [--out sbc.json]
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--datasets", type=int, default=50)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--max-steps", type=int, default=4000)
+    ap.add_argument("--max-steps", type=int, default=8000)
     ap.add_argument("--walkers", type=int, default=32)
     ap.add_argument("--spot-mm", type=float, default=0.05)
     ap.add_argument("--std", type=float, default=0.002, help="noise std of the synthetic reflectance factors")
@@ -67,6 +67,7 @@ def main(argv=None) -> int:
             "converged": bool(ch.converged), "steps": int(ch.samples.shape[0]),
             "in68": ((lo68 <= th) & (th <= hi68)).tolist(), "in95": ((lo95 <= th) & (th <= hi95)).tolist(),
             "rank": rank.tolist(), "min_ess": float(np.min(x.shape[0] * x.shape[1] / tau)),
+            "max_tau": float(np.max(tau)),
         })
         print(f"[{k + 1}/{a.datasets}] converged={ch.converged} steps={ch.samples.shape[0]} "
               f"cov68={np.mean(rows[-1]['in68']):.2f} cov95={np.mean(rows[-1]['in95']):.2f} "
@@ -80,6 +81,9 @@ def main(argv=None) -> int:
         "what": "simulation-based calibration of the emcee posterior on SYNTHETIC data drawn from the prior",
         "problem": f"4 wavelengths x 3 grains, spot {a.spot_mm} mm, noise std {a.std}, {base.param.size} parameters",
         "parameters": list(base.param.names),
+        "moves": [m.model_dump(exclude_none=True) for m in opts.moves],
+        "walkers": a.walkers,
+        "max_steps": a.max_steps,
         "datasets": a.datasets,
         "converged_fraction": float(np.mean([r["converged"] for r in rows])),
         "coverage68": float(in68.mean()),

@@ -1046,7 +1046,6 @@ def fit_pigment(
     )
     out = {k: np.asarray(v) for k, v in jax.block_until_ready(out).items()}
     timings["solve_s"] = time.perf_counter() - t1
-    timings["program_cache"] = cache_info["program_cache"]
     best = int(out["best"])
     codes, steps, costs, thetas = out["codes"], out["steps"], out["costs"], out["thetas"]
     succeeded, stationary, decrease = out["succeeded"], out["stationary"], out["decrease"]
@@ -1069,6 +1068,7 @@ def fit_pigment(
         "atol": fit.atol,
         "max_steps": fit.max_steps,
         "stationary_tol": fit.stationary_tol,
+        "program_cache": cache_info["program_cache"],
         "starts": n_starts,
         "best_start": runs[best][1],
         "steps": int(steps[best]),

@@ -10,7 +10,8 @@ where they do not (a plug-in noise level, stated in the report). The prior ln p(
 walkers (emcee ``vectorize=True``), differentiated for NUTS, and re-used without recompiling across data sets
 of the same shape (simulation-based calibration). A non-finite value is returned as -inf, never NaN.
 
-Sampling (emcee): walkers start in a small ball around the posterior mode, drawn from the Laplace approximation
+Sampling (emcee, the proposal mixture ``posterior.moves``: differential evolution and its snooker update by
+default, :func:`_emcee_moves`): walkers start in a small ball around the posterior mode, drawn from the Laplace approximation
 of the posterior there (Gauss--Newton curvature of the likelihood, from the fitter's structured Jacobian, plus the
 prior's, so that directions the data leave free still get a finite width, capped at 1 in theta). The mode is
 found by BFGS on -ln p from the least-squares solution and from a copy of it with the coordinates the data left to
@@ -19,7 +20,9 @@ itself, or at the moved copy, left the walkers tens of thousands of steps of bur
 disagree. The chain is checked every ``check_every`` steps and stops when every parameter has N > 50 tau and tau
 changed by less than 1% since the previous estimate (the integrated autocorrelation time estimator of
 :func:`emcee.autocorr.integrated_time`; a check certain to fail, N well below 50 tau, skips the estimate), or at
-the step cap (then reported as not converged). The steps go to an HDF5 file in emcee's
+the step cap (then reported as not converged). Each estimate runs in a worker thread while the next
+``check_every`` steps are sampled and is judged at the next check, so a chain stops ``check_every`` steps after
+the estimate that met the rule. The steps go to an HDF5 file in emcee's
 :class:`emcee.backends.HDFBackend` layout, with the sampler's random state, written every second and at every
 check (``checkpoint_every``), so that ``resume=True`` continues an interrupted run from its last stored step
 exactly as if it had not stopped.
@@ -111,21 +114,28 @@ class LogPosterior:
     def ndim(self) -> int:
         return self.prior.size
 
-    def numpy_batched(self, batch: int, y=None, w=None) -> Callable[[np.ndarray], np.ndarray]:
-        """A numpy (n, ndim) -> (n,) function evaluating in fixed-size chunks of ``batch`` (one compiled shape)."""
+    def numpy_batched(self, batch: int, y=None, w=None, sizes=()) -> Callable[[np.ndarray], np.ndarray]:
+        """A numpy (n, ndim) -> (n,) function evaluating in chunks of at most ``batch`` rows, each padded (by
+        repeating its last row) to the smallest of ``batch`` and ``sizes`` that holds it, so that only those
+        shapes are ever compiled (emcee's moves propose half or a quarter of the ensemble at a time)."""
         y = jnp.asarray(self.problem.y if y is None else y)
         w = jnp.asarray(self.problem.weight if w is None else w)
+        shapes = sorted({int(batch), *(int(s) for s in sizes if 0 < int(s) < batch)})
+        batched = self.batched
 
         def f(x):
             x = np.asarray(x, dtype=np.float64)
             n = x.shape[0]
+            if n in shapes:  # the common case: one call, no copy, no padding
+                return np.asarray(batched(x, y, w))
             out = np.empty(n)
             for s in range(0, n, batch):
                 chunk = x[s : s + batch]
                 k = chunk.shape[0]
-                if k < batch:
-                    chunk = np.concatenate([chunk, np.repeat(chunk[-1:], batch - k, axis=0)])
-                out[s : s + k] = np.asarray(self.batched(jnp.asarray(chunk), y, w))[:k]
+                size = next(m for m in shapes if m >= k)
+                if k < size:
+                    chunk = np.concatenate([chunk, np.repeat(chunk[-1:], size - k, axis=0)])
+                out[s : s + k] = np.asarray(batched(chunk, y, w))[:k]
             return out
 
         return f
@@ -375,7 +385,7 @@ class Chain:
     resumed_from: int = 0
 
 
-def _tau(x: np.ndarray, c: float = 5.0) -> np.ndarray:
+def _tau(x: np.ndarray, c: float = 5.0, dtype=np.float64) -> np.ndarray:
     """Integrated autocorrelation time per parameter of (n_steps, n_chains, ndim): the estimator of
     :func:`emcee.autocorr.integrated_time` (the normalised autocorrelation function of each chain by FFT, averaged
     over chains; tau = 1 + 2 sum_{t=1}^{M} rho(t) with Sokal's window, the smallest M >= c tau(M)), vectorised
@@ -384,8 +394,11 @@ def _tau(x: np.ndarray, c: float = 5.0) -> np.ndarray:
 
     No reliability check is made here (the stopping rule N > 50 tau is the check, and it is reported), so nothing
     warns on a short chain. A chain that never moved (zero variance) carries no information on tau and is left
-    out of the average; a parameter whose every chain is constant gets tau = inf."""
-    x = np.asarray(x, dtype=np.float64)
+    out of the average; a parameter whose every chain is constant gets tau = inf.
+
+    ``dtype``: the precision of the FFTs (the convergence checks use float32, half the cost: its relative error
+    on tau, ~1e-6, is far below the 1% the stopping rule resolves; the reported tau is float64)."""
+    x = np.asarray(x)
     if x.ndim == 1:
         x = x[:, None, None]
     elif x.ndim == 2:
@@ -393,20 +406,45 @@ def _tau(x: np.ndarray, c: float = 5.0) -> np.ndarray:
     n = x.shape[0]
     if n < 2:
         return np.full(x.shape[-1], np.inf)
-    nfft = 2 * (1 << (n - 1).bit_length())
-    out = np.empty(x.shape[-1])
-    for d in range(x.shape[-1]):  # one parameter at a time bounds the memory to (nfft, n_chains)
-        z = x[:, :, d] - x[:, :, d].mean(axis=0)
-        f = np.fft.rfft(z, n=nfft, axis=0)
-        acf = np.fft.irfft(f.real**2 + f.imag**2, n=nfft, axis=0)[:n]
-        ok = acf[0] > 0
-        if not ok.any():
-            out[d] = np.inf
-            continue
-        rho = (acf[:, ok] / acf[0, ok]).mean(axis=1)
-        taus = 2.0 * np.cumsum(rho) - 1.0
-        m = np.arange(n) < c * taus
-        out[d] = taus[np.argmin(m) if m.any() else n - 1]
+    out = _tau_lags(x, c, max(1, n // 4), dtype)
+    redo = np.isnan(out)  # the window lies beyond n/4 lags (a chain far too short): all lags
+    if redo.any():
+        out[redo] = _tau_lags(x[:, :, redo], c, n - 1, dtype)
+    return out
+
+
+def _tau_lags(x: np.ndarray, c: float, lags: int, dtype=np.float64) -> np.ndarray:
+    """_tau from the autocorrelation at lags 0..``lags`` only; NaN for a parameter whose window is not found
+    there. Zero-padding a chain of n steps to P >= n + lags gives its linear autocorrelation at lags <= P - n
+    exactly (the circular wrap-around only reaches larger lags): lags = n - 1 is the full function (emcee pads
+    to 2 * the next power of two >= n); the convergence checks need lags up to c tau < n / 10 only."""
+    import scipy.fft
+
+    n, nch, nd = x.shape
+    nfft = scipy.fft.next_fast_len(n + lags, real=True)
+    out = np.empty(nd)
+    # a group of parameters at a time, all its chains in one FFT along contiguous rows (memory ~64 MB a group)
+    group = max(1, int(64e6 // (2 * np.dtype(dtype).itemsize * nfft * nch)))
+    for g0 in range(0, nd, group):
+        z = np.array(x[:, :, g0 : g0 + group].transpose(2, 1, 0), dtype=np.float64)  # (group, chains, n)
+        z -= z.mean(axis=-1, keepdims=True)
+        z = z.astype(dtype, copy=False)
+        f = scipy.fft.rfft(z, n=nfft, axis=-1)
+        acf = scipy.fft.irfft(f.real**2 + f.imag**2, n=nfft, axis=-1)[..., : lags + 1]
+        del f
+        for j in range(acf.shape[0]):
+            a = acf[j]  # (chains, lags + 1)
+            ok = a[:, 0] > 0
+            if not ok.any():
+                out[g0 + j] = np.inf
+                continue
+            rho = (a[ok] / a[ok, :1]).mean(axis=0, dtype=np.float64)
+            taus = 2.0 * np.cumsum(rho) - 1.0
+            m = np.arange(taus.size) < c * taus
+            if m.all():  # no window within these lags (emcee: the first index, 0, when even all n lags pass)
+                out[g0 + j] = np.nan if lags < n - 1 else taus[0]
+            else:
+                out[g0 + j] = taus[np.argmin(m)]
     return out
 
 
@@ -418,7 +456,72 @@ def _walkers(opts: PosteriorOptions, ndim: int) -> int:
             f"posterior.walkers={n}: emcee needs at least 2 * ndim = {2 * ndim} walkers for {ndim} parameters",
             key="posterior.walkers",
         )
+    need = max({"stretch": 1, "de": 2, "de_snooker": 3}[m.kind] for m in opts.moves)
+    if n // 2 < need:
+        raise InputError(
+            f"posterior.walkers={n}: the moves {', '.join(sorted({m.kind for m in opts.moves}))} need at least "
+            f"{2 * need} walkers (each half-ensemble moves against {need} walker(s) of the other)",
+            key="posterior.walkers",
+        )
     return n
+
+
+def _snooker_move_class():
+    import emcee
+
+    class SnookerMove(emcee.moves.RedBlueMove):
+        r"""The differential-evolution snooker update (ter Braak & Vrugt 2008, Stat. Comput. 18, 435), vectorised
+        over the walkers of a half-ensemble.
+
+        For a walker x and three distinct walkers z, z1, z2 of the complementary half: e = (x - z)/|x - z|,
+        x' = x + gamma e [(z1 - z2) . e], accepted with the extra factor (|x' - z| / |x - z|)^(ndim - 1) (the
+        Jacobian of the polar coordinates about z: the proposal lives on the line through z and x). It is
+        reversible because z1 and z2 are exchangeable (the reverse jump is the forward one with them swapped).
+
+        Not emcee's own DESnookerMove: in emcee 3.1.6 that divides x - z by |x - z|^(1/2) instead of |x - z| and
+        uses the exponent (ndim - 1)/2 (fixed upstream after 3.1.6, dfm/emcee pull request 531); the jump then
+        scales with |x - z| and is not reversible, so that version does not leave the posterior invariant.
+        """
+
+        def __init__(self, gammas: float = 1.7, **kwargs):
+            self.gammas = float(gammas)
+            super().__init__(**kwargs)
+
+        def get_proposal(self, s, c, random):
+            c = np.concatenate(c, axis=0)
+            ns, ndim = s.shape
+            if c.shape[0] < 3:
+                raise ValueError("the snooker move needs at least 3 walkers in the complementary half-ensemble")
+            pick = np.argsort(random.rand(ns, c.shape[0]), axis=1)[:, :3]  # 3 distinct walkers per proposal
+            z, z1, z2 = c[pick[:, 0]], c[pick[:, 1]], c[pick[:, 2]]
+            delta = s - z
+            r = np.sqrt(np.einsum("ij,ij->i", delta, delta))
+            ok = r > 0
+            e = delta / np.where(ok, r, 1.0)[:, None]
+            q = s + (self.gammas * np.einsum("ij,ij->i", z1 - z2, e))[:, None] * e
+            dq = q - z
+            r_new = np.sqrt(np.einsum("ij,ij->i", dq, dq))
+            with np.errstate(divide="ignore"):
+                factor = (ndim - 1.0) * (np.log(r_new) - np.log(np.where(ok, r, 1.0)))
+            # x on top of z (probability zero): no move
+            return np.where(ok[:, None], q, s), np.where(ok, factor, 0.0)
+
+    return SnookerMove
+
+
+def _emcee_moves(opts: PosteriorOptions) -> list:
+    """The emcee move mixture of ``opts.moves``: [(move, weight)], the weights normalised. ``de_snooker`` is
+    :func:`_snooker_move_class` (see there why not emcee's DESnookerMove)."""
+    import emcee
+
+    cls = {"stretch": emcee.moves.StretchMove, "de": emcee.moves.DEMove, "de_snooker": _snooker_move_class()}
+    total = sum(m.weight for m in opts.moves)
+    return [(cls[m.kind](**m.params()), m.weight / total) for m in opts.moves]
+
+
+def _split_sizes(nwalkers: int) -> tuple[int, ...]:
+    """The numbers of walkers the moves propose at once: the two halves of the ensemble."""
+    return tuple(sorted({nwalkers // 2, nwalkers - nwalkers // 2}))
 
 
 def _options_fingerprint(lp: LogPosterior, opts: PosteriorOptions, nwalkers: int) -> dict:
@@ -431,6 +534,7 @@ def _options_fingerprint(lp: LogPosterior, opts: PosteriorOptions, nwalkers: int
         "priors": opts.priors.model_dump(),
         "init_scale": opts.init_scale,
         "seed": opts.seed,
+        "moves": [m.model_dump() for m in opts.moves],
         "y_sha256": hashlib.sha256(np.ascontiguousarray(lp.problem.y, dtype=np.float64).tobytes()).hexdigest(),
         "noise_scale": lp.noise_scale,
     }
@@ -472,15 +576,17 @@ def run_emcee(
     backend = _emcee_backend_class()(path, opts.checkpoint_every)
     fp = _options_fingerprint(lp, opts, nw)
     t0 = time.perf_counter()
+    sizes = _split_sizes(nw)
     if vectorize:
-        f = lp.numpy_batched(max(nw // 2, 1))
+        f = lp.numpy_batched(max(sizes), sizes=sizes)
     else:
         y, w = jnp.asarray(lp.problem.y), jnp.asarray(lp.problem.weight)
+        single = lp.single
 
         def f(x):
-            return float(lp.single(jnp.asarray(x), y, w))
+            return float(single(np.asarray(x, dtype=np.float64), y, w))
 
-    sampler = emcee.EnsembleSampler(nw, ndim, f, vectorize=vectorize, backend=backend)
+    sampler = emcee.EnsembleSampler(nw, ndim, f, vectorize=vectorize, backend=backend, moves=_emcee_moves(opts))
     resumed_from = 0
     start_info: dict = {}
     if resume and path is not None and path.exists():
@@ -512,7 +618,6 @@ def run_emcee(
         state = emcee.State(p0, random_state=np.random.RandomState(opts.seed).get_state())
     t_setup = time.perf_counter() - t0
     tau_hist = []
-    old_tau = None
     converged = False
     reason = ""
     t1 = time.perf_counter()
@@ -522,9 +627,15 @@ def run_emcee(
         # a burn-in of burn_in_tau * (the previous estimate of tau), at most half of the chain
         return int(min(it // 2, conv.burn_in_tau * np.max(prev))) if prev is not None else it // 2
 
-    def estimate(it, prev):
-        d = burn(it, prev)
-        return d, _tau(backend.chain[d:it])
+    import concurrent.futures
+
+    clock = {"checks": 0.0, "wait": 0.0}
+
+    def tau_of(x):
+        t = time.perf_counter()
+        out = _tau(x, dtype=np.float32)
+        clock["checks"] += time.perf_counter() - t
+        return out
 
     def due(it, last, prev):
         """Whether the check at step ``it`` estimates tau (the estimate costs an FFT of the whole chain).
@@ -534,43 +645,81 @@ def run_emcee(
             return True
         return it - burn(it, prev) >= _CHECK_NEAR * conv.min_tau_multiple * np.max(prev)
 
-    last_est = None
-    if backend.iteration >= conv.check_every:  # resuming: the estimate the interrupted run had at this step
-        it = backend.iteration
-        prev = None
-        for c in range(conv.check_every, it + 1, conv.check_every):
-            if due(c, last_est, prev):
-                _, prev = estimate(c, prev)
-                last_est = c
-        old_tau = prev
+    # The estimate of tau made at a check is judged at the next check (check_every steps later), and computed in
+    # a worker thread meanwhile (the FFTs release the GIL): on a free core the checks cost no wall time. The
+    # estimates are the ones a run judging each at once would make (same steps, same burn-in); a chain that meets
+    # the rule at step s stops at s + check_every (or at the cap, where the last estimate is judged at once).
+    pool = concurrent.futures.ThreadPoolExecutor(max_workers=1)
+    chk = {"old_tau": None, "last_est": None, "pending": None, "result": None}
+
+    def judge(quiet=False):
+        """Judge the pending estimate; True when the rule is met (chk['result'] holds (step, burn-in, tau))."""
+        it_e, d, fut = chk["pending"]
+        chk["pending"] = None
+        t = time.perf_counter()
+        tau = fut.result() if isinstance(fut, concurrent.futures.Future) else fut
+        clock["wait"] += time.perf_counter() - t
+        kept = it_e - d
+        prev = chk["old_tau"]
+        ok_len = bool(np.all(kept > conv.min_tau_multiple * tau))
+        ok_stable = prev is not None and bool(np.all(np.abs(prev - tau) / tau < conv.tau_rel_change))
+        chk["old_tau"] = tau
+        chk["result"] = (it_e, d, tau)
+        if not quiet:
+            tau_hist.append((it_e, float(np.max(tau))))
+            say(f"emcee step {it_e}/{cap}: max tau {np.max(tau):.1f}, kept N / ({conv.min_tau_multiple:g} tau) "
+                f"{kept / (conv.min_tau_multiple * np.max(tau)):.2f}, acceptance "
+                f"{float(np.mean(backend.accepted / max(backend.iteration, 1))):.2f}")
+        return ok_len and ok_stable
+
+    def check(it, now=False, quiet=False):
+        """At a check (step ``it``, a multiple of check_every): judge the previous estimate, then start one at it
+        if it is due. True when the rule is met."""
+        if chk["pending"] is not None and judge(quiet):
+            return True
+        if due(it, chk["last_est"], chk["old_tau"]):
+            chk["last_est"] = it
+            d = burn(it, chk["old_tau"])
+            x = backend.chain[d:it]  # rows the sampler never writes again
+            chk["pending"] = (it, d, tau_of(x) if now else pool.submit(tau_of, x))
+        return False
+
+    def converged_reason():
+        it_e, d, _ = chk["result"]
+        return (f"N = {it_e - d} steps after a burn-in of {d} > {conv.min_tau_multiple:g} tau for every "
+                f"parameter, and tau changed by < {100 * conv.tau_rel_change:g}% since the previous check "
+                f"(estimate at step {it_e})")
+
+    if backend.iteration >= conv.check_every:  # resuming: the checks the interrupted run made, again
+        for c in range(conv.check_every, backend.iteration + 1, conv.check_every):
+            if check(c, now=True, quiet=True):
+                converged = True
+                break
     try:
-        while backend.iteration < cap:
+        while not converged and backend.iteration < cap:
             n = min(conv.check_every - backend.iteration % conv.check_every, cap - backend.iteration)
             state = sampler.run_mcmc(state, n, skip_initial_state_check=True)
             backend.flush()
             it = backend.iteration
-            if it % conv.check_every or not due(it, last_est, old_tau):
-                continue
-            last_est = it
-            discard, tau = estimate(it, old_tau)
-            kept = it - discard
-            tau_hist.append((it, float(np.max(tau))))
-            ok_len = bool(np.all(kept > conv.min_tau_multiple * tau))
-            ok_stable = old_tau is not None and bool(np.all(np.abs(old_tau - tau) / tau < conv.tau_rel_change))
-            acc = float(np.mean(backend.accepted / it))
-            say(f"emcee step {it}/{cap}: max tau {np.max(tau):.1f}, kept N / ({conv.min_tau_multiple:g} tau) "
-                f"{kept / (conv.min_tau_multiple * np.max(tau)):.2f}, acceptance {acc:.2f}")
-            old_tau = tau
-            if ok_len and ok_stable:
+            if it % conv.check_every == 0 and check(it):
                 converged = True
-                reason = (f"N = {kept} steps after a burn-in of {discard} > {conv.min_tau_multiple:g} tau for every "
-                          f"parameter, and tau changed by < {100 * conv.tau_rel_change:g}% since the previous check")
-                break
+        if not converged and chk["pending"] is not None:  # at the cap: the last estimate, at once
+            converged = judge()
     finally:
+        pool.shutdown(wait=True, cancel_futures=True)
         backend.close()
-    if not converged:
+    if converged:
+        reason = converged_reason()
+        discard = chk["result"][1]
+    else:
         it = backend.iteration
-        discard, tau = estimate(it, old_tau) if it >= 4 else (0, np.full(ndim, np.inf))
+        if chk["result"] is not None and chk["result"][0] == it:
+            _, discard, tau = chk["result"]
+        elif it >= 4:
+            discard = burn(it, chk["old_tau"])
+            tau = tau_of(backend.chain[discard:it])
+        else:
+            discard, tau = 0, np.full(ndim, np.inf)
         kept = it - discard
         bad = [lp.prior.names[i] for i in np.nonzero(~(kept > conv.min_tau_multiple * tau))[0]]
         reason = (f"NOT CONVERGED: stopped at the step cap ({cap}): N = {kept} steps after burn-in <= "
@@ -587,8 +736,10 @@ def run_emcee(
         converged=converged,
         reason=reason,
         tau_history=tau_hist,
-        timings={"setup_s": t_setup, "sampling_s": t_sample},
+        timings={"setup_s": t_setup, "sampling_s": t_sample, "tau_checks_s": clock["checks"],
+                 "tau_checks_wait_s": clock["wait"]},
         extra={"walkers": nw, "steps": it, "burn_in": discard, "vectorized": vectorize,
+               "moves": [m.model_dump(exclude_none=True) for m in opts.moves],
                "chain_file": None if path is None else str(path), "start": start_info},
         resumed_from=resumed_from,
     )
@@ -681,16 +832,45 @@ def run_nuts(
 # --- the summary ----------------------------------------------------------------------------------------------
 
 
+# rows per call of the quantity map: every call has this shape (the last chunk padded), so it is compiled once and
+# found in the persistent compilation cache by later runs whatever the chain's length
+_Q_CHUNK = 2048
+_QFN_CACHE: dict[int, tuple[Any, Callable]] = {}
+
+
 def _quantity_fn(param):
     """theta -> dict of the reported physical quantities, plus the common length scale ``sigma_s_common`` (the
-    geometric mean of sigma_s' over the fit wavelengths: sigma_a = sigma_s' (1 - alpha')/alpha' shares it)."""
+    geometric mean of sigma_s' over the fit wavelengths: sigma_a = sigma_s' (1 - alpha')/alpha' shares it).
+    One jitted function per parametrisation (re-used by the summary and the corner plot)."""
+    hit = _QFN_CACHE.get(id(param))
+    if hit is not None and hit[0] is param:
+        return hit[1]
 
     def q(theta):
         d = dict(param.quantities(theta))
         d["sigma_s_common"] = jnp.exp(jnp.mean(jnp.log(d["sigma_s_prime"])))
         return d
 
-    return jax.jit(jax.vmap(q))
+    fn = jax.jit(jax.vmap(q))
+    if len(_QFN_CACHE) > 4:
+        _QFN_CACHE.clear()
+    _QFN_CACHE[id(param)] = (param, fn)
+    return fn
+
+
+def _quantities(param, theta: np.ndarray) -> dict[str, np.ndarray]:
+    """The quantities of :func:`_quantity_fn` for rows theta (n, ndim), in chunks of _Q_CHUNK rows."""
+    qfn = _quantity_fn(param)
+    theta = np.asarray(theta, dtype=np.float64)
+    n = theta.shape[0]
+    parts = []
+    for i in range(0, n, _Q_CHUNK):
+        chunk = theta[i : i + _Q_CHUNK]
+        k = chunk.shape[0]
+        if k < _Q_CHUNK:
+            chunk = np.concatenate([chunk, np.repeat(chunk[-1:], _Q_CHUNK - k, axis=0)])
+        parts.append({key: np.asarray(v)[:k] for key, v in qfn(chunk).items()})
+    return {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
 
 
 def _width(x: np.ndarray, log: bool) -> np.ndarray:
@@ -788,14 +968,12 @@ def summarise(lp: LogPosterior, chain: Chain, opts: PosteriorOptions | None = No
     thin = opts.thin if isinstance(opts.thin, int) else max(1, int(np.min(tau) / 4))
     thinned = post[::thin]
     flat = thinned.reshape(-1, x.shape[-1])
-    qfn = _quantity_fn(param)
-    # posterior quantities, chunked to bound memory
-    qs = [jax.tree_util.tree_map(np.asarray, qfn(jnp.asarray(flat[i : i + 4096]))) for i in range(0, len(flat), 4096)]
-    qpost = {k: np.concatenate([d[k] for d in qs]) for k in qs[0]}
+    # posterior quantities (chunked: bounded memory, one compiled shape)
+    qpost = _quantities(param, flat)
     # prior draws through the same map
     rng = np.random.default_rng(opts.seed + 1)
     prior_theta = lp.prior.sample(rng, opts.prior_draws)
-    qprior = jax.tree_util.tree_map(np.asarray, qfn(jnp.asarray(prior_theta)))
+    qprior = _quantities(param, prior_theta)
     nsteps_t, nch = thinned.shape[0], thinned.shape[1]
     quantities: dict[str, dict[str, Any]] = {}
     from ._fit import DESCRIPTIONS, UNITS
@@ -1026,7 +1204,7 @@ def write_corner(res: PosteriorResult, path: str | os.PathLike, n_wavelengths: i
     lp_param = None if res.fit is None else res.fit.problem.param
     if lp_param is None:
         raise ValueError("write_corner needs a result from sample_posterior")
-    q = jax.tree_util.tree_map(np.asarray, _quantity_fn(lp_param)(jnp.asarray(flat[:20000])))
+    q = _quantities(lp_param, flat[:20000])
     wl = res.wavelength_nm
     picks = np.unique(np.round(np.linspace(0, wl.size - 1, n_wavelengths + 2)[1:-1]).astype(int))
     cols, labels = [], []

@@ -10,7 +10,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-__all__ = ["PosteriorOptions", "PriorOptions", "MeanFreePathPrior", "ConvergenceOptions", "NutsOptions"]
+__all__ = ["PosteriorOptions", "PriorOptions", "MeanFreePathPrior", "ConvergenceOptions", "NutsOptions", "MoveOptions"]
 
 
 class _Strict(BaseModel):
@@ -65,7 +65,9 @@ class PriorOptions(_Strict):
 class ConvergenceOptions(_Strict):
     """When to stop sampling (emcee): every parameter has N > ``min_tau_multiple`` * tau and tau changed by less
     than ``tau_rel_change`` since the previous check (emcee's recommendation), checked every ``check_every``
-    steps, up to ``max_steps``. A run stopped at the cap is reported as not converged.
+    steps, up to ``max_steps``. A run stopped at the cap is reported as not converged. The estimate of tau made at a
+    check is computed while the next ``check_every`` steps are sampled and judged at the next check (the chain
+    stops ``check_every`` steps after the estimate that met the rule; at the cap it is judged at once).
 
     Attributes:
         min_tau_multiple: N must exceed this many autocorrelation times (default 50).
@@ -100,6 +102,55 @@ class NutsOptions(_Strict):
     max_rhat: float = Field(default=1.01, gt=1)
 
 
+class MoveOptions(_Strict):
+    r"""One emcee proposal ("move") of the mixture under ``posterior.moves``; at each step emcee picks one move of
+    the list at random with probability proportional to its ``weight`` and updates the whole ensemble with it,
+    one half against the other. Every move keeps the posterior invariant, so any mixture samples the same
+    posterior; they differ in how fast the chain mixes (the autocorrelation time tau).
+
+    - ``stretch``: the affine-invariant stretch move of Goodman & Weare (2010), emcee's default:
+      x' = c + z (x - c) with c another walker and z in [1/a, a] with density ~ 1/sqrt(z). Parameter ``a`` (> 1,
+      default 2).
+    - ``de``: differential evolution (ter Braak 2006; emcee.moves.DEMove): x' = x + gamma (x_j - x_k) with two other
+      walkers j, k and gamma = gamma0 (1 + sigma N(0, 1)). Parameters ``gamma0`` (> 0, default
+      2.38 / sqrt(2 ndim), the optimal scale of a Gaussian random-walk proposal) and ``sigma`` (>= 0, default
+      1e-5).
+    - ``de_snooker``: the differential-evolution snooker update (ter Braak & Vrugt 2008), a jump along the line
+      through x and another walker z: x' = x + gammas e [(z1 - z2) . e], e = (x - z)/|x - z|. Parameter
+      ``gammas`` (> 0, default 1.7). Our own vectorised implementation, not emcee 3.1.6's DESnookerMove, which
+      does not leave the posterior invariant (see :func:`naraehon_fit._posterior._snooker_move_class`).
+
+    Attributes:
+        kind: ``stretch``, ``de`` or ``de_snooker``.
+        weight: relative probability of the move (> 0; the weights need not sum to 1).
+        a, gamma0, sigma, gammas: the move's parameters (only those of its kind; unset: the defaults above).
+    """
+
+    kind: Literal["stretch", "de", "de_snooker"]
+    weight: float = Field(default=1.0, gt=0, allow_inf_nan=False)
+    a: float | None = Field(default=None, gt=1, allow_inf_nan=False)
+    gamma0: float | None = Field(default=None, gt=0, allow_inf_nan=False)
+    sigma: float | None = Field(default=None, ge=0, allow_inf_nan=False)
+    gammas: float | None = Field(default=None, gt=0, allow_inf_nan=False)
+
+    @model_validator(mode="after")
+    def _params_of_kind(self):
+        allowed = {"stretch": {"a"}, "de": {"gamma0", "sigma"}, "de_snooker": {"gammas"}}[self.kind]
+        wrong = [k for k in ("a", "gamma0", "sigma", "gammas") if getattr(self, k) is not None and k not in allowed]
+        if wrong:
+            raise ValueError(f"move kind {self.kind!r} takes {', '.join(sorted(allowed))} (and weight), "
+                             f"not {', '.join(wrong)}")
+        return self
+
+    def params(self) -> dict:
+        """The keyword arguments of the emcee move (those set)."""
+        return {k: getattr(self, k) for k in ("a", "gamma0", "sigma", "gammas") if getattr(self, k) is not None}
+
+
+#: the default move mixture (chosen by measurement on the default gunjo posterior; BENCHMARKS.md, posterior)
+DEFAULT_MOVES = (MoveOptions(kind="de", weight=0.8), MoveOptions(kind="de_snooker", weight=0.2))
+
+
 class PosteriorOptions(_Strict):
     """The ``posterior:`` section.
 
@@ -120,6 +171,11 @@ class PosteriorOptions(_Strict):
             Laplace (Gaussian) approximation of the posterior there (default 0.1, a small ball).
         thin: keep every ``thin``-th step of the summarised chain; ``auto`` (default): max(1, min tau / 4).
         seed: random seed of the walkers' start and of the sampler (default 0).
+        moves: emcee's proposal mixture, a list of :class:`MoveOptions` (default: ``de`` with weight 0.8 and
+            ``de_snooker`` with weight 0.2). Measured on the default gunjo posterior (20 dimensions, 42 walkers;
+            BENCHMARKS.md): emcee's default stretch move alone needed ~19000 steps (max tau ~370) to meet the
+            convergence rule, differential-evolution mixtures 6300-9200 (max tau 92-158), at about the same
+            cost per step; the snooker part (ter Braak & Vrugt 2008) guards against curved posteriors.
         convergence: the stopping rule.
         nuts: NUTS settings.
         priors: the priors.
@@ -145,6 +201,7 @@ class PosteriorOptions(_Strict):
     init_scale: float = Field(default=0.1, gt=0, le=10)
     thin: int | Literal["auto"] = "auto"
     seed: int = 0
+    moves: tuple[MoveOptions, ...] = Field(default=DEFAULT_MOVES, min_length=1)
     convergence: ConvergenceOptions = ConvergenceOptions()
     nuts: NutsOptions = NutsOptions()
     priors: PriorOptions = PriorOptions()

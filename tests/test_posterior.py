@@ -100,6 +100,82 @@ def test_options_strict_and_walker_count():
         run_emcee(lp, mu, PosteriorOptions(walkers=4), max_steps=10)
 
 
+def test_moves_option_bad_values_are_clear_errors(tmp_path):
+    """posterior.moves: unknown kinds, keys and parameters of another kind, non-positive weights and an empty
+    list are refused, and a config file's error names the key and its line."""
+    from naraehon_fit import load_config
+    from naraehon_fit._posterior_options import MoveOptions
+
+    ok = PosteriorOptions.model_validate({"moves": [{"kind": "stretch", "a": 3.0}, {"kind": "de", "weight": 2}]})
+    assert [m.kind for m in ok.moves] == ["stretch", "de"] and ok.moves[0].params() == {"a": 3.0}
+    for bad, match in (
+        ({"kind": "hamiltonian"}, "stretch.*de.*de_snooker"),
+        ({"kind": "de", "a": 2.0}, "takes gamma0, sigma.*not a"),
+        ({"kind": "stretch", "a": 1.0}, "greater than 1"),
+        ({"kind": "de", "weight": 0}, "greater than 0"),
+        ({"kind": "de", "weight": float("nan")}, "finite"),
+        ({"kind": "de_snooker", "gamma": 1.7}, "extra|not permitted"),
+    ):
+        with pytest.raises(Exception, match=match):
+            MoveOptions.model_validate(bad)
+    with pytest.raises(Exception, match="at least 1"):
+        PosteriorOptions.model_validate({"moves": []})
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text("pigment: t\nmeasurements:\n  - {file: a.csv, grain: 9}\nposterior:\n  moves:\n"
+                   "    - {kind: de, weight: 0.8}\n    - {kind: de_snooker, weight: -1}\n")
+    with pytest.raises(InputError) as e:
+        load_config(cfg)
+    assert e.value.key == "posterior.moves[1].weight" and e.value.line == 7, str(e.value)
+    # too few walkers for the snooker move's three partners in the other half
+    lp, mu, _ = gauss_lp(1)
+    with pytest.raises(InputError, match="de_snooker need at least 6 walkers"):
+        run_emcee(lp, mu, PosteriorOptions(walkers=4), max_steps=10)
+
+
+@pytest.mark.parametrize("moves", [
+    None,  # the default mixture
+    [{"kind": "de_snooker"}],
+    [{"kind": "stretch", "weight": 1}, {"kind": "de", "weight": 1}],
+])
+def test_move_mixture_samples_a_correlated_gaussian(moves):
+    """emcee with the configured moves on a correlated 5-d Gaussian: the sample mean and covariance match the
+    analytic ones (independent truth) within their Monte-Carlo errors from the ESS. The snooker move alone is
+    checked too (its Jacobian factor (|x'-z|/|x-z|)^(ndim-1) is what keeps the variance right; emcee 3.1.6's own
+    version underestimates it by ~30% here)."""
+    import emcee
+
+    from naraehon_fit._posterior import _emcee_moves, _tau
+
+    opts = PosteriorOptions() if moves is None else PosteriorOptions(moves=moves)
+    rng = np.random.default_rng(5)
+    d = 5
+    a = rng.standard_normal((d, d))
+    cov = a @ a.T / d + 0.2 * np.eye(d)
+    mu = 3.0 * rng.standard_normal(d)
+    prec = np.linalg.inv(cov)
+
+    def logp(x):
+        z = x - mu
+        return -0.5 * np.einsum("ij,jk,ik->i", z, prec, z)
+
+    nw, n = 24, 5000
+    sampler = emcee.EnsembleSampler(nw, d, logp, vectorize=True, moves=_emcee_moves(opts))
+    sampler._random.seed(11)
+    sampler.run_mcmc(mu + rng.standard_normal((nw, d)), n)
+    x = sampler.get_chain()[500:]
+    tau = _tau(x)
+    ess = x.shape[0] * nw / tau
+    assert np.all(x.shape[0] > 30 * tau), tau
+    flat = x.reshape(-1, d)
+    sd = np.sqrt(np.diag(cov))
+    assert np.all(np.abs(flat.mean(0) - mu) < 5 * sd / np.sqrt(ess))
+    c = np.cov(flat.T)
+    # var of a sample covariance entry of a Gaussian: (S_ij^2 + S_ii S_jj) / n_eff
+    err = np.sqrt((cov**2 + np.outer(np.diag(cov), np.diag(cov))) / ess.min())
+    assert np.all(np.abs(c - cov) < 5 * err + 1e-12), np.max(np.abs(c - cov) / err)
+    assert 0.1 < sampler.acceptance_fraction.mean() < 0.9
+
+
 def test_prior_sampler_matches_its_density():
     """Draws of the prior (inverse transform / rejection) against the CDF of exp(log_prob) integrated numerically,
     for a uniform-image coordinate and for the mean-free-path (log-normal) coordinate."""
@@ -175,6 +251,15 @@ def test_tau_estimator_matches_emcee_and_ar1():
         tau = _tau(x)
         np.testing.assert_allclose(tau, emcee.autocorr.integrated_time(x, c=5, tol=0, quiet=True), rtol=1e-10)
     np.testing.assert_allclose(tau, (1 + phi) / (1 - phi), rtol=0.1)
+    # the convergence checks' float32 FFTs: within 1e-5 of float64, far below the 1% the stopping rule resolves
+    np.testing.assert_allclose(_tau(x + 5.0, dtype=np.float32), tau, rtol=1e-5)
+    # short, strongly correlated chains (random walks, AR(0.999)): the window lies beyond the n/4 lags computed
+    # first, so the full autocorrelation is used; still emcee's numbers
+    for short in (np.cumsum(e[:300], axis=0), x[:300] + np.cumsum(e[:300], axis=0) * [0.0, 1.0]):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            ref = emcee.autocorr.integrated_time(short, c=5, tol=0, quiet=True)
+        np.testing.assert_allclose(_tau(short), ref, rtol=1e-10)
     y = x.copy()
     y[:, 0, 0] = 1.0  # a stuck chain
     y[:, :, 1] = 2.0  # a parameter that never moved

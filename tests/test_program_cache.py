@@ -34,20 +34,20 @@ def _same(a, b):
 def test_cached_program_reproduces_a_fresh_trace(series, tmp_path, monkeypatch):
     monkeypatch.setattr(_program_cache, "program_cache_dir", lambda: None)
     fresh = fit_pigment(series, MODEL, FIT)
-    assert fresh.timings["program_cache"] == "off"
+    assert fresh.solver["program_cache"] == "off"
     monkeypatch.setattr(_program_cache, "program_cache_dir", lambda: tmp_path)
     stored = fit_pigment(series, MODEL, FIT)
-    assert stored.timings["program_cache"] == "stored"
+    assert stored.solver["program_cache"] == "stored"
     assert len(list(tmp_path.glob("*.jaxexport"))) == 1
     hit = fit_pigment(series, MODEL, FIT)
-    assert hit.timings["program_cache"] == "hit"
+    assert hit.solver["program_cache"] == "hit"
     _same(fresh, stored)
     _same(fresh, hit)
 
     # New data of the same structure: the same program, and the numbers of a fresh fit of those data.
     other = [dataclasses.replace(m, values=m.values * 0.97) for m in series]
     hit2 = fit_pigment(other, MODEL, FIT)
-    assert hit2.timings["program_cache"] == "hit"
+    assert hit2.solver["program_cache"] == "hit"
     monkeypatch.setattr(_program_cache, "program_cache_dir", lambda: None)
     _same(fit_pigment(other, MODEL, FIT), hit2)
     assert abs(hit2.cost - hit.cost) > 1e-6  # the data did change the fit
@@ -57,7 +57,7 @@ def test_cached_program_reproduces_a_fresh_trace(series, tmp_path, monkeypatch):
     (path,) = tmp_path.glob("*.jaxexport")
     path.write_bytes(b"not a program")
     again = fit_pigment(series, MODEL, FIT)
-    assert again.timings["program_cache"] == "stored"
+    assert again.solver["program_cache"] == "stored"
     _same(fresh, again)
 
 
