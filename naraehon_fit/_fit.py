@@ -737,10 +737,10 @@ def _residual_variance(costs, problem: FitProblem, fit: FitOptions):
     return 2.0 * costs / max(problem.n_data - problem.param.size, 1)
 
 
-# XLA's CPU backend at LLVM optimisation level 0: the solve program (two solver loops around the model and its
-# Jacobian) compiles ~35 % faster (12.7 -> 8.4 s CPU for the gunjo config) and runs ~1.7x slower (tens of ms):
-# a fit is compiled once per problem and run once, so compile time is what a user waits for.
-SOLVE_COMPILER_OPTIONS = {"xla_backend_optimization_level": 0}
+# XLA options of the solve program: the defaults. Measured on the gunjo config (2 cores, load ~1): LLVM
+# optimisation level 0 ({"xla_backend_optimization_level": 0}) cut the cold solve only from 13.4 to 12.1 s but made
+# the warm one (cached program and executable) 2.1 s instead of 1.4 s, the Dogleg steps running slower.
+SOLVE_COMPILER_OPTIONS: dict | None = None
 
 
 def _program_parts(problem: FitProblem, fit: FitOptions) -> list[bytes | str]:
