@@ -21,12 +21,12 @@ from __future__ import annotations
 import functools
 import hashlib
 import importlib.metadata
-import os
 import pathlib
-import tempfile
 from collections.abc import Callable, Iterable
 
 import jax
+
+from ._measurement import write_bytes_atomic
 
 _PACKAGE = pathlib.Path(__file__).resolve().parent
 _DEPENDENCIES = ("jax", "jaxlib", "optimistix", "equinox", "lineax")
@@ -72,19 +72,6 @@ def program_key(parts: Iterable[bytes | str], args) -> str:
     return h.hexdigest()
 
 
-def _write_atomic(path: pathlib.Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def call_cached(
     make: Callable[[], Callable],
     parts: Iterable[bytes | str],
@@ -126,7 +113,7 @@ def call_cached(
     # calls' cross-version compatibility that jax.export checks for does not matter here.
     exported = export.export(make(), disabled_checks=[export.DisabledSafetyCheck.custom_call("ALL")])(*args)
     try:
-        _write_atomic(path, bytes(exported.serialize()))
+        write_bytes_atomic(path, bytes(exported.serialize()))
         info["program_cache"] = "stored"
     except (OSError, ImportError) as e:  # pragma: no cover - a read-only cache must not stop a fit
         info["program_cache"] = f"not stored ({type(e).__name__}: {e})"
