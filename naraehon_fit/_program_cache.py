@@ -13,7 +13,8 @@ folder inside that directory. A program is keyed by everything that goes into it
 the problem (its static structure and constants), the shapes and dtypes of the arguments, the source of this
 package and its data tables, the versions of jax, jaxlib, optimistix, equinox and lineax, the x64 flag and the
 backend. A change to any of them is a new key; a file that cannot be read back is ignored and replaced.
-Files are written atomically (temporary file, then rename).
+Files are written atomically (temporary file, then rename); beyond ``MAX_PROGRAMS`` files the least recently
+used are removed.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ from ._measurement import write_bytes_atomic
 _PACKAGE = pathlib.Path(__file__).resolve().parent
 _DEPENDENCIES = ("jax", "jaxlib", "optimistix", "equinox", "lineax")
 SUBDIR = "naraehon_fit_programs"
+MAX_PROGRAMS = 64  # the most recently used programs kept (each ~0.5 MB for the gunjo fit)
 
 
 def program_cache_dir() -> pathlib.Path | None:
@@ -72,6 +74,23 @@ def program_key(parts: Iterable[bytes | str], args) -> str:
     return h.hexdigest()
 
 
+def _touch(path: pathlib.Path) -> None:
+    try:
+        path.touch()
+    except OSError:  # pragma: no cover - a read-only cache
+        pass
+
+
+def _prune(where: pathlib.Path, keep: int = MAX_PROGRAMS) -> None:
+    """Remove all but the ``keep`` most recently used programs."""
+    try:
+        files = sorted(where.glob("*.jaxexport"), key=lambda p: p.stat().st_mtime_ns, reverse=True)
+        for p in files[keep:]:
+            p.unlink(missing_ok=True)
+    except OSError:  # pragma: no cover - a concurrent prune, or a read-only cache
+        pass
+
+
 def call_cached(
     make: Callable[[], Callable],
     parts: Iterable[bytes | str],
@@ -106,6 +125,7 @@ def call_cached(
             exported = export.deserialize(bytearray(path.read_bytes()))
             out = jax.jit(exported.call, compiler_options=compiler_options)(*args)
             info["program_cache"] = "hit"
+            _touch(path)
             return out
         except Exception:  # a truncated or incompatible file: trace again and replace it
             path.unlink(missing_ok=True)
@@ -115,6 +135,7 @@ def call_cached(
     try:
         write_bytes_atomic(path, bytes(exported.serialize()))
         info["program_cache"] = "stored"
+        _prune(where)
     except (OSError, ImportError) as e:  # pragma: no cover - a read-only cache must not stop a fit
         info["program_cache"] = f"not stored ({type(e).__name__}: {e})"
     return jax.jit(exported.call, compiler_options=compiler_options)(*args)

@@ -116,3 +116,16 @@ def test_stopped_early_is_not_stationary(series):
 def test_stationary_tol_must_be_non_negative():
     with pytest.raises(ValueError, match="stationary_tol"):
         FitOptions(stationary_tol=-1)
+
+
+def test_prune_keeps_the_most_recently_used(tmp_path):
+    import os
+
+    for i in range(5):
+        f = tmp_path / f"p{i}.jaxexport"
+        f.write_bytes(b"x")
+        os.utime(f, ns=(10**18 + i, 10**18 + i))  # p4 the newest
+    other = tmp_path / "notes.txt"
+    other.write_text("kept")
+    _program_cache._prune(tmp_path, keep=2)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt", "p3.jaxexport", "p4.jaxexport"]
