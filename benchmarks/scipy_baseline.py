@@ -233,8 +233,8 @@ def _problem(smoke: bool):
         ms = cfg.load_measurements()
     fit = cfg.fit
     if smoke:
-        # 5 grains x 13 wavelengths: small, and both reach the same minimum (on sparser grids, e.g. 5 x 7 or
-        # 3 x 13, trf from the same start stops in a higher local minimum than the package's Dogleg)
+        # 5 grains x 13 wavelengths: small (here trf from the same start stops in a local minimum, cost 94.24, as
+        # Levenberg-Marquardt does, where the package's Dogleg reaches 15.06 after 1103 steps)
         # (alpha' per wavelength: the smoke grid is too coarse for the config's 12-coefficient B-spline)
         ms = ms[::2]
         fit = fit.model_copy(update={"wavelength_nm": fit.wavelength_nm.model_copy(update={"step": 25.0})})

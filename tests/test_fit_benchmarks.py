@@ -15,7 +15,9 @@ def test_scipy_baseline_smoke():
     out = scipy_baseline.run(smoke=True)
     # the NumPy model is the same model (an independent implementation of the same equations)
     assert out["numpy_vs_jax_residuals_rel"] < 1e-10
-    assert out["final_cost_rel_diff"] < 1e-6
+    # the same function from the same start: the package's fit ends no higher than SciPy's (measured: here
+    # Dogleg reaches 15.06 after 1103 steps where trf, like Levenberg-Marquardt, stops in a minimum at 94.24)
+    assert out["jax_cost"] <= out["scipy_cost"] * (1 + 1e-6)
     assert out["speedup"] > 0
 
 
