@@ -729,7 +729,7 @@ def _gauss_newton_decrease(jac, r, rcond, max_step=1.0):
     return jnp.sum(jnp.where(keep, gain, 0.0))
 
 
-def _residual_variance(costs, problem: FitProblem, fit: FitOptions):
+def _residual_variance(costs, problem: FitProblem):
     """The variance unit of the stationarity test: 1 for std-weighted residuals (the cost is chi^2 / 2), else
     the residual variance 2 cost / (n - p) of each run."""
     if problem.weighted:
@@ -737,10 +737,6 @@ def _residual_variance(costs, problem: FitProblem, fit: FitOptions):
     return 2.0 * costs / max(problem.n_data - problem.param.size, 1)
 
 
-# XLA options of the solve program: the defaults. Measured on the gunjo config (2 cores, load ~1): LLVM
-# optimisation level 0 ({"xla_backend_optimization_level": 0}) cut the cold solve only from 13.4 to 12.1 s but made
-# the warm one (cached program and executable) 2.1 s instead of 1.4 s, the Dogleg steps running slower.
-SOLVE_COMPILER_OPTIONS: dict | None = None
 
 
 def _program_parts(problem: FitProblem, fit: FitOptions) -> list[bytes | str]:
@@ -785,7 +781,8 @@ def _make_solve(problem: FitProblem, fit: FitOptions) -> Callable:
         # The pytree order (sorted keys), the same as jax.eval_shape's dict in fit_pigment.
         return jnp.concatenate([jnp.ravel(v) for v in jax.tree_util.tree_leaves(problem.param.quantities(theta))])
 
-    @functools.partial(jax.jit, compiler_options=SOLVE_COMPILER_OPTIONS)
+    # XLA's default options: LLVM level 0 was measured (cold solve 13.4 -> 12.1 s, warm 1.4 -> 2.1 s; BENCHMARKS.md)
+    @jax.jit
     def solve(y, w, offsets):
         theta0 = _start_theta_traced(problem, fit, y)
         starts = theta0[None, :] + offsets
@@ -803,7 +800,7 @@ def _make_solve(problem: FitProblem, fit: FitOptions) -> Callable:
         ok = codes == optx.RESULTS.successful._value
         stationary = (
             (codes == optx.RESULTS.nonlinear_max_steps_reached._value)
-            & (decrease <= fit.stationary_tol * _residual_variance(costs, problem, fit))
+            & (decrease <= fit.stationary_tol * _residual_variance(costs, problem))
             & (fit.stationary_tol > 0)
         )
         usable = ok | stationary
@@ -1040,10 +1037,7 @@ def fit_pigment(
     t1 = time.perf_counter()
     args = (jnp.asarray(problem.y, dtype), jnp.asarray(problem.weight, dtype), jnp.asarray(offsets, dtype))
     cache_info: dict[str, str] = {}
-    out = call_cached(
-        lambda: _make_solve(problem, fit), _program_parts(problem, fit), *args, stats=cache_info,
-        compiler_options=SOLVE_COMPILER_OPTIONS,
-    )
+    out = call_cached(lambda: _make_solve(problem, fit), _program_parts(problem, fit), *args, stats=cache_info)
     out = {k: np.asarray(v) for k, v in jax.block_until_ready(out).items()}
     timings["solve_s"] = time.perf_counter() - t1
     best = int(out["best"])

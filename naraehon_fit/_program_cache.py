@@ -96,7 +96,6 @@ def call_cached(
     parts: Iterable[bytes | str],
     *args,
     stats: dict | None = None,
-    compiler_options: dict | None = None,
 ):
     """``make()(*args)``, through the program cache where it is on.
 
@@ -106,7 +105,6 @@ def call_cached(
             constant the function closes over (the caller's responsibility; see the module docstring).
         *args: the arrays to call it with.
         stats: optional dict; receives ``program_cache`` = ``"hit"``, ``"stored"`` or ``"off"``.
-        compiler_options: XLA options for compiling the cached program (those ``make()``'s jit was given).
 
     Returns:
         The function's outputs.
@@ -118,12 +116,11 @@ def call_cached(
     if where is None:
         info["program_cache"] = "off"
         return make()(*args)
-    parts = [*parts, repr(sorted((compiler_options or {}).items()))]
     path = where / f"{program_key(parts, args)}.jaxexport"
     if path.exists():
         try:
             exported = export.deserialize(bytearray(path.read_bytes()))
-            out = jax.jit(exported.call, compiler_options=compiler_options)(*args)
+            out = jax.jit(exported.call)(*args)
             info["program_cache"] = "hit"
             _touch(path)
             return out
@@ -138,4 +135,4 @@ def call_cached(
         _prune(where)
     except (OSError, ImportError) as e:  # pragma: no cover - a read-only cache must not stop a fit
         info["program_cache"] = f"not stored ({type(e).__name__}: {e})"
-    return jax.jit(exported.call, compiler_options=compiler_options)(*args)
+    return jax.jit(exported.call)(*args)
