@@ -3,7 +3,12 @@
 * floor: ``python -c "import jax"`` (starting Python and importing JAX), the least a command-line run costs;
 * cold: ``fit-pigment --config configs/gunjo.yaml --no-posterior`` with an empty persistent compilation cache
   (compilation included);
-* warm: the same with the cache filled by a previous run.
+* warm: the same with the cache filled by a previous run;
+* warm, one process: the same with ``NARAEHON_FIT_HELPER=0`` (no colour helper process: colour-science and
+  matplotlib imported after JAX, in the same process), side by side with the warm runs.
+
+The command is the installed ``fit-pigment`` (``python -m naraehon_fit_cli``, the launcher that starts the colour
+helper process), as a user runs it.
 
 Medians of ``--repeats`` runs with min/max. ``--smoke`` runs one of each on a reduced config (5 grains, 50 nm
 grid) for the test suite.
@@ -62,10 +67,10 @@ def run(smoke: bool = False, repeats: int = 5, config: str = "configs/gunjo.yaml
         if smoke:
             cfg = _smoke_config(tmp, cfg)
             repeats = 1
-        exe = [sys.executable, "-m", "naraehon_fit._cli"]
+        exe = [sys.executable, "-m", "naraehon_fit_cli"]
         fit_cmd = exe + ["--config", str(cfg), "--no-posterior", "--quiet", "--out", str(tmp / "out")]
         env = dict(os.environ)
-        floor, cold, warm = [], [], []
+        floor, cold, warm, warm_single = [], [], [], []
         load_start = "/".join(f"{x:.1f}" for x in os.getloadavg())
         for i in range(repeats):
             floor.append(_timed([sys.executable, "-c", "import jax"], env))
@@ -73,6 +78,9 @@ def run(smoke: bool = False, repeats: int = 5, config: str = "configs/gunjo.yaml
             env_c = {**env, "NARAEHON_FIT_CACHE_DIR": str(cache)}
             cold.append(_timed(fit_cmd, env_c))
             warm.append(_timed(fit_cmd, env_c))
+            warm_single.append(_timed(fit_cmd, {**env_c, "NARAEHON_FIT_HELPER": "0"}))
+            warm_doc = json.loads((tmp / "out" / "fit.json").read_text())
+            warm.append(_timed(fit_cmd, env_c))  # again, so that fit.json below is a helper run's
             shutil.rmtree(cache, ignore_errors=True)
         doc = json.loads((tmp / "out" / "fit.json").read_text())
         out = {
@@ -83,7 +91,9 @@ def run(smoke: bool = False, repeats: int = 5, config: str = "configs/gunjo.yaml
             "floor_import_jax_s": _stats(floor),
             "cold_s": _stats(cold),
             "warm_s": _stats(warm),
+            "warm_one_process_s": _stats(warm_single),
             "warm_over_floor": statistics.median(warm) / statistics.median(floor),
+            "warm_one_process_over_floor": statistics.median(warm_single) / statistics.median(floor),
             "cold_over_floor": statistics.median(cold) / statistics.median(floor),
             "targets": "cold <= 6 s wall; warm <= 2x floor (issue 4 section 6)",
             "cold_target_met": statistics.median(cold) <= 6.0,
@@ -93,6 +103,7 @@ def run(smoke: bool = False, repeats: int = 5, config: str = "configs/gunjo.yaml
             "solver": {k: doc["solver"].get(k) for k in ("solver", "solvers_run", "rho_dt", "steps", "status")},
             "solver_steps": doc["solver"]["steps"],
             "fit_timings_last_warm": doc["timings"],
+            "fit_timings_last_warm_one_process": warm_doc["timings"],
         }
         return out
     finally:

@@ -80,7 +80,7 @@ def write_fit(
     """:func:`save_fit`, returning every file written (``fit.png``, ``fit.json``, ``corner.png``, in that
     order; the command line prints this list)."""
     from ._fit import FitResult
-    from ._report import delta_e2000, fit_document, plot_png, write_outputs
+    from ._report import delta_e2000, fit_document, submit_plot, write_outputs
 
     if not isinstance(result, FitResult):
         raise TypeError(f"result must be a FitResult (from fit_pigment or compare_laws), got {type(result).__name__}")
@@ -99,6 +99,9 @@ def write_fit(
                              key="config_path") from None
     if delta_e is None:
         delta_e = delta_e2000(result.wavelength_nm, result.model_spectra, result.problem.y)
+    png_job = None
+    if plot:  # rendered meanwhile in the fit-pigment helper process, when there is one
+        png_job = submit_plot(result, delta_e, band=None if posterior is None else posterior.predictive)
     doc = fit_document(
         result,
         config_path=None if config_path is None else str(config_path),
@@ -109,9 +112,7 @@ def write_fit(
         notes=notes,
         timings=timings,
     )
-    png = None
-    if plot:
-        png = plot_png(result, delta_e) if posterior is None else plot_png(result, delta_e, band=posterior.predictive)
+    png = None if png_job is None else png_job.result()
     written = write_outputs(out, doc, png)
     if posterior is not None and corner:
         from ._posterior import write_corner

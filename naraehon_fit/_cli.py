@@ -198,6 +198,13 @@ def _summary_table(result, delta_e, comparison):
     return tables
 
 
+def _helper_status() -> dict | str:
+    from ._offload import status
+
+    st = status()
+    return "none (colour work done in this process)" if st is None else st
+
+
 def _fit_main(argv: Sequence[str]) -> int:
     args = _fit_parser().parse_args(argv)
     from rich.console import Console
@@ -271,6 +278,7 @@ def _fit_main(argv: Sequence[str]) -> int:
                 timings={
                     **timings,
                     "compilation_cache": cache,
+                    "colour_helper": _helper_status(),
                     "process_s": time.perf_counter() - _T_START,
                 },
             )
@@ -326,16 +334,29 @@ def _posterior_lines(post) -> list[str]:
     return lines
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``fit-pigment``; returns the exit status."""
+def main(argv: Sequence[str] | None = None, *, helper=None, t_start: float | None = None) -> int:
+    """Entry point of ``fit-pigment``; returns the exit status.
+
+    ``helper``: an :class:`naraehon_fit._offload.Helper` (started by the ``naraehon_fit_cli`` launcher) to do
+    the colour work of a fit in a second process; None does it here. ``t_start``: when the process started
+    (``time.perf_counter``), for fit.json's ``process_s``; default: when this module was imported."""
+    global _T_START
+    if t_start is not None:
+        _T_START = t_start
     argv = list(sys.argv[1:] if argv is None else argv)
+    if helper is not None and argv and argv[0] in ("predict", "export"):
+        helper.close()
+        helper = None
     if argv and argv[0] == "predict":
         return _predict_main(argv[1:])
     if argv and argv[0] == "export":
         from ._export import export_main
 
         return export_main(argv[1:])
-    return _fit_main(argv)
+    from ._offload import using
+
+    with using(helper):
+        return _fit_main(argv)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -210,19 +210,31 @@ def write_text_atomic(path: str | os.PathLike, text: str) -> None:
     write_bytes_atomic(path, text.encode("utf-8"))
 
 
-def _interpolate(x: np.ndarray, y: np.ndarray, grid: np.ndarray, method: str) -> np.ndarray:
-    from colour import SpectralDistribution
-    from colour.algebra import CubicSplineInterpolator, LinearInterpolator, SpragueInterpolator
+INTERPOLATION_METHODS = ("cubic", "linear", "sprague")
 
-    interpolators = {"linear": LinearInterpolator, "sprague": SpragueInterpolator, "cubic": CubicSplineInterpolator}
-    if method not in interpolators:
-        raise InputError(f"interpolation method {method!r}: valid values are {sorted(interpolators)}")
+
+def _interpolate(x: np.ndarray, y: np.ndarray, grid: np.ndarray, method: str) -> np.ndarray:
+    from ._offload import run
+
+    if method not in INTERPOLATION_METHODS:
+        raise InputError(f"interpolation method {method!r}: valid values are {list(INTERPOLATION_METHODS)}")
     if x.size < 2:
         raise InputError("a spectrum needs at least two wavelengths to be resampled")
     if method == "sprague" and not np.allclose(np.diff(x), x[1] - x[0], rtol=1e-9, atol=0):
         raise InputError("Sprague interpolation needs uniformly spaced wavelengths; use 'linear' or 'cubic'")
     if method == "sprague" and x.size < 6:
         raise InputError("Sprague interpolation needs at least six wavelengths")
+    # in the fit-pigment helper process when there is one (_offload.py): colour-science is imported there
+    return run(_colour_resample, np.asarray(x, np.float64), np.asarray(y, np.float64), np.asarray(grid, np.float64),
+               method)
+
+
+def _colour_resample(x: np.ndarray, y: np.ndarray, grid: np.ndarray, method: str) -> np.ndarray:
+    """colour-science's interpolant ``method`` through (x, y) evaluated on ``grid`` (checked by the caller)."""
+    from colour import SpectralDistribution
+    from colour.algebra import CubicSplineInterpolator, LinearInterpolator, SpragueInterpolator
+
+    interpolators = {"linear": LinearInterpolator, "sprague": SpragueInterpolator, "cubic": CubicSplineInterpolator}
     sd = SpectralDistribution(y, x, interpolator=interpolators[method])
     out = np.asarray(sd[grid], dtype=np.float64)
     # colour evaluates the interpolant; make values at measured wavelengths exactly the measured ones.

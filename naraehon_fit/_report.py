@@ -20,7 +20,8 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-from jaxtyping import ArrayLike, Float
+from jaxtyping import Float  # not jaxtyping.ArrayLike: that one imports JAX, which the helper process must not
+from numpy.typing import ArrayLike
 
 __all__ = ["delta_e2000", "lab_d65", "fit_document", "write_outputs", "atomic_write_bytes", "FIT_JSON_VERSION"]
 
@@ -69,6 +70,14 @@ def delta_e2000(
     spectra ``a`` and ``b`` (..., n_wl; 1 = perfect white diffuser) sampled on ``wavelength_nm`` (nm, increasing),
     under D65 and the CIE 1931 2° observer. The spectra are interpolated linearly onto 1 nm over 360-830 nm and
     held at their end values beyond the grid."""
+    from ._offload import run
+
+    f64 = lambda v: np.asarray(v, dtype=np.float64)  # noqa: E731 - plain numpy (a JAX array would import JAX there)
+    # in the fit-pigment helper process when there is one (_offload.py): colour-science is imported there
+    return run(_colour_delta_e2000, f64(wavelength_nm), f64(a), f64(b))
+
+
+def _colour_delta_e2000(wavelength_nm: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     import colour
 
     return np.asarray(colour.delta_E(lab_d65(wavelength_nm, a), lab_d65(wavelength_nm, b), method="CIE 2000"))
@@ -261,47 +270,74 @@ def fit_document(
     return _finite(doc)
 
 
-def plot_png(result, delta_e: np.ndarray, band: dict | None = None) -> bytes:
-    """fit.png: data (points) and model (lines) per grain, and the residuals below. Returns PNG bytes.
-    ``band``: the posterior predictive percentiles ("p2.5", "p97.5", arrays like the data), drawn as a shaded
-    95% band around each spectrum."""
+def plot_inputs(result, delta_e: np.ndarray, band: dict | None = None) -> dict[str, Any]:
+    """What :func:`render_png` draws, as plain numpy arrays and strings (picklable: the fit-pigment helper
+    process renders it)."""
+    prob = result.problem
+    labels = []
+    for i, m in enumerate(prob.measurements):
+        lab = f"#{m.grain} " if m.grain is not None else ""
+        labels.append(lab + f"{prob.d_um[i]:g} µm  ΔE={float(delta_e[i]):.2f}")
+    synthetic = any(bool((m.sample or {}).get("synthetic")) for m in prob.measurements)
+    title = f"{(prob.measurements[0].sample or {}).get('pigment', '')}  law: {result.grain_law}"
+    f64 = lambda v: np.asarray(v, dtype=np.float64)  # noqa: E731
+    return {
+        "wavelength_nm": f64(prob.wavelength_nm),
+        "d_um": f64(prob.d_um),
+        "data": f64(prob.y),
+        "model": f64(result.model_spectra),
+        "labels": labels,
+        "title": title + ("  (SYNTHETIC data)" if synthetic else ""),
+        "band": None if band is None else {k: f64(band[k]) for k in ("p2.5", "p97.5")},
+    }
+
+
+def render_png(wavelength_nm, d_um, data, model, labels, title, band=None) -> bytes:
+    """fit.png from :func:`plot_inputs`: data (points) and model (lines) per grain, finest first, residuals
+    below; ``band`` ("p2.5", "p97.5", shaped like ``data``) a shaded 95% posterior predictive band. PNG bytes."""
     import io
 
     import matplotlib
 
     matplotlib.use("Agg", force=False)
+    import matplotlib.cm as cm
     from matplotlib.figure import Figure
 
-    prob = result.problem
-    wl = prob.wavelength_nm
+    wl = wavelength_nm
     fig = Figure(figsize=(8.0, 6.5), dpi=100)
     ax, axr = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [3, 1.2]})
-    n = len(prob.measurements)
-    import matplotlib.cm as cm
-
-    colours = cm.viridis(np.linspace(0.0, 0.9, n))
-    order = np.argsort(prob.d_um)
-    for c, i in zip(colours, order):
-        m = prob.measurements[i]
-        lab = f"#{m.grain} " if m.grain is not None else ""
-        lab += f"{prob.d_um[i]:g} µm  ΔE={delta_e[i]:.2f}"
-        ax.plot(wl, prob.y[i], "o", ms=3, color=c)
-        ax.plot(wl, result.model_spectra[i], "-", lw=1.2, color=c, label=lab)
+    colours = cm.viridis(np.linspace(0.0, 0.9, len(labels)))
+    for c, i in zip(colours, np.argsort(d_um)):
+        ax.plot(wl, data[i], "o", ms=3, color=c)
+        ax.plot(wl, model[i], "-", lw=1.2, color=c, label=labels[i])
         if band is not None:
             ax.fill_between(wl, band["p2.5"][i], band["p97.5"][i], color=c, alpha=0.25, lw=0)
-        axr.plot(wl, prob.y[i] - result.model_spectra[i], "-", lw=1.0, color=c)
+        axr.plot(wl, data[i] - model[i], "-", lw=1.0, color=c)
     ax.set_ylabel("reflectance factor")
-    synthetic = any(bool((m.sample or {}).get("synthetic")) for m in prob.measurements)
-    title = f"{(prob.measurements[0].sample or {}).get('pigment', '')}  law: {result.grain_law}"
-    ax.set_title(title + ("  (SYNTHETIC data)" if synthetic else ""), fontsize=10)
+    ax.set_title(title, fontsize=10)
     ax.legend(fontsize=7, ncol=2, frameon=False)
     axr.axhline(0.0, color="k", lw=0.6)
     axr.set_ylabel("data − model")
     axr.set_xlabel("wavelength (nm)")
-    fig.tight_layout()
+    # fixed margins for this fixed figure size (tight_layout would draw the figure twice: ~80 ms)
+    fig.subplots_adjust(left=0.085, right=0.985, top=0.955, bottom=0.075, hspace=0.06)
     buf = io.BytesIO()
     fig.savefig(buf, format="png")
     return buf.getvalue()
+
+
+def submit_plot(result, delta_e: np.ndarray, band: dict | None = None):
+    """Start rendering fit.png (in the fit-pigment helper process when there is one); ``.result()`` is the PNG."""
+    from ._offload import submit
+
+    return submit(render_png, **plot_inputs(result, delta_e, band))
+
+
+def plot_png(result, delta_e: np.ndarray, band: dict | None = None) -> bytes:
+    """fit.png: data (points) and model (lines) per grain, and the residuals below. Returns PNG bytes.
+    ``band``: the posterior predictive percentiles ("p2.5", "p97.5", arrays like the data), drawn as a shaded
+    95% band around each spectrum."""
+    return submit_plot(result, delta_e, band).result()
 
 
 def write_outputs(out_dir: str | os.PathLike, doc: dict[str, Any], png: bytes | None) -> list[pathlib.Path]:
