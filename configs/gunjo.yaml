@@ -45,6 +45,7 @@ model:
   # posterior samples this very model instead of refitting another one.
   spectral_basis: bspline
   n_basis: 12
+  sigma_s_bounds_per_mm: {lo: 0.01, hi: 10000.0}
 fit:
   wavelength_nm: {start: 400, stop: 700, step: 10}
 output: ../out/gunjo-artificial-synthetic

@@ -292,6 +292,9 @@ def _fit_main(argv: Sequence[str]) -> int:
         return 1
     for tbl in _summary_table(result, de, comparison):
         out_console.print(tbl)
+    pinned = result.at_bounds()
+    if pinned:
+        out_console.print("[yellow]at a bound of its range (the data push it there; no 1σ):[/] " + "; ".join(pinned))
     und = result.undetermined()
     if und:
         out_console.print("[yellow]not determined by the data:[/] " + "; ".join(und))

@@ -57,6 +57,10 @@ ETA_B_BOUNDS = (0.0, 0.1)
 NULL_LOADING_TOL = 1e-3
 # Relative 1 sigma above which a determined quantity is reported as "poorly determined".
 POOR_REL_SIGMA = 0.5
+# A bounded parameter whose sigmoid is within this of 0 or 1 is "at its bound" (|u| > 4.6: e.g. sigma_s' above
+# 0.87x its upper bound in a (1e-2, 1e4) mm^-1 range, eta within 0.02 of a bound of (1, 3)). There the data push
+# it against the bound, and the Jacobian's column, damped by the sigmoid's slope, says nothing of its 1 sigma.
+AT_BOUND_TOL = 1e-2
 
 
 class FitFailed(RuntimeError):
@@ -262,6 +266,28 @@ class Parametrisation:
         if self.n_scales:
             q["scale"] = scales
         return q
+
+    def at_bound(self, theta) -> dict[str, np.ndarray]:
+        """Reported quantity name -> -1 / +1 where it sits at its lower / upper bound (sigmoid within
+        ``AT_BOUND_TOL`` of 0 or 1), 0 inside; only for quantities with a bound of their own or derived from
+        sigma_s' (sigma_a and sigma_t share its scale). alpha' in (0, 1) is not flagged: alpha' -> 1 is a physical
+        limit, not a chosen bound."""
+        theta = np.asarray(theta, dtype=np.float64)
+
+        def flag(u):
+            sg = 1.0 / (1.0 + np.exp(-np.asarray(u, dtype=np.float64)))
+            return np.where(sg < AT_BOUND_TOL, -1, np.where(sg > 1.0 - AT_BOUND_TOL, 1, 0))
+
+        s_wl = np.asarray(self.spectral_values(jnp.asarray(theta))[1])
+        out = {"sigma_s_prime": flag(s_wl)}
+        out["sigma_a"] = out["sigma_t"] = np.abs(out["sigma_s_prime"])  # the same wavelengths, no direction
+        for name in _scalar_names(self.model):
+            if name in self.model.fixed or name not in self.slices:
+                continue
+            out[name] = flag(theta[self.slices[name]][0])
+        if self.n_scales:
+            out["scale"] = flag(theta[self.slices["scale"]])
+        return out
 
     def fixed_quantities(self) -> dict[str, float]:
         out = {k: float(v) for k, v in self.model.fixed.items()}
@@ -834,7 +860,9 @@ def _status_message(code: int) -> str:
 @dataclasses.dataclass(frozen=True, eq=False)
 class Quantity:
     """A physical quantity with its 1 sigma: ``sigma`` is NaN where the data do not determine it (a singular
-    direction of the Jacobian), ``determined`` says which."""
+    direction of the Jacobian, or a value pushed against its bound), ``determined`` says which; ``at_bound``
+    is -1 / +1 where the value sits at its lower / upper bound (1 for sigma_a and sigma_t where sigma_s' does), 0
+    elsewhere."""
 
     name: str
     value: np.ndarray
@@ -842,6 +870,7 @@ class Quantity:
     determined: np.ndarray
     unit: str
     fixed: bool = False
+    at_bound: np.ndarray | None = None
 
     def to_json(self) -> dict:
         def lst(a, f=float):
@@ -855,6 +884,7 @@ class Quantity:
             "value": lst(self.value),
             "sigma": lst(self.sigma),
             "determined": lst(self.determined, bool),
+            "at_bound": None if self.at_bound is None else lst(self.at_bound, int),
             "unit": self.unit,
             "fixed": self.fixed,
             "description": DESCRIPTIONS.get(self.name, ""),
@@ -921,6 +951,17 @@ class FitResult:
             elif not det.all():
                 n_bad = int((~det).sum())
                 out.append(f"{q.name} ({n_bad}/{det.size} wavelengths)")
+        return out
+
+    def at_bounds(self) -> list[str]:
+        """Names (with the count of wavelengths where spectral) of quantities pushed against a bound."""
+        out = []
+        for q in self.quantities.values():
+            if q.at_bound is None or q.fixed:
+                continue
+            hit = np.atleast_1d(q.at_bound) != 0
+            if hit.any():
+                out.append(q.name if hit.size == 1 else f"{q.name} ({int(hit.sum())}/{hit.size} wavelengths)")
         return out
 
     def poorly_determined(self) -> list[str]:
@@ -1091,18 +1132,22 @@ def fit_pigment(
     )
     param = problem.param
     shapes = jax.eval_shape(param.quantities, jax.ShapeDtypeStruct(theta.shape, theta.dtype))
+    bounds_hit = param.at_bound(theta)
     quantities: dict[str, Quantity] = {}
     pos = 0
     for name, sds in shapes.items():
         size = int(np.prod(sds.shape))
         sl = slice(pos, pos + size)
         pos += size
+        hit = bounds_hit.get(name)
+        det = determined[sl].reshape(sds.shape)
+        sig = sigma_q[sl].reshape(sds.shape)
+        if hit is not None:
+            hit = np.broadcast_to(hit, sds.shape).copy()
+            det = det & (hit == 0)
+            sig = np.where(det, sig, np.nan)
         quantities[name] = Quantity(
-            name,
-            out["q"][sl].reshape(sds.shape),
-            sigma_q[sl].reshape(sds.shape),
-            determined[sl].reshape(sds.shape),
-            UNITS.get(name, "1"),
+            name, out["q"][sl].reshape(sds.shape), sig, det, UNITS.get(name, "1"), at_bound=hit
         )
     for name, value in param.fixed_quantities().items():
         if name not in quantities:

@@ -186,10 +186,12 @@ def _identifiability(result) -> dict[str, Any]:
         "condition_number": float(sv[0] / sv[result.solver["rank"] - 1]) if result.solver["rank"] else None,
         "singular_directions": dirs,
         "undetermined": result.undetermined(),
+        "at_bound": result.at_bounds(),
         "poorly_determined": result.poorly_determined(),
         "note": (
             "A quantity is 'undetermined' (sigma null) when its gradient lies on a singular direction of the "
-            "Jacobian: the data do not fix it and the reported value is only where the solver stopped. Under "
+            "Jacobian, or it sits at a bound of its range (at_bound: the data push it against the bound): the "
+            "data do not fix it and the reported value is only where the solver stopped. Under "
             "illumination much wider than the diffusion length only alpha' is determined, not sigma_a and "
             "sigma_s' separately (MODEL.md). 'poorly determined': 1 sigma above half the value."
         ),
