@@ -183,3 +183,38 @@ def test_input_errors():
 def test_fit_grid_inclusive():
     g = fit_grid(FitOptions(wavelength_nm={"start": 400, "stop": 700, "step": 10}))
     assert g[0] == 400 and g[-1] == 700 and g.size == 31 and math.isclose(g[1] - g[0], 10)
+
+
+def test_at_bound_flags_follow_the_sigmoid():
+    """Parametrisation.at_bound: a parameter's flag is set exactly where its sigmoid is within AT_BOUND_TOL of
+    0 or 1 (|u| > logit(1 - tol)), with the sign of the bound; sigma_a and sigma_t follow sigma_s'."""
+    from naraehon_fit._fit import AT_BOUND_TOL
+
+    ms, _ = synth.make_series(PIGMENT, noise=False, seed=0)
+    prob = prepare(ms[:3], ModelOptions(grain_law="scattering"), FitOptions(wavelength_nm={"start": 400, "stop": 700, "step": 50}))
+    param = prob.param
+    edge = math.log((1 - AT_BOUND_TOL) / AT_BOUND_TOL)
+    theta = np.zeros(param.size)
+    theta[param.slices["eta"]] = edge + 1e-6
+    theta[param.slices["m_ref"]] = -(edge + 1e-6)
+    theta[param.slices["beta"]] = edge - 1e-6
+    theta[param.slices["log_sigma_s"]] = 10.0  # the B-spline is a partition of unity: log-sigmoid argument 10 everywhere
+    flags = param.at_bound(theta)
+    assert int(flags["eta"]) == 1 and int(flags["m_ref"]) == -1 and int(flags["beta"]) == 0 and int(flags["gamma"]) == 0
+    assert np.all(flags["sigma_s_prime"] == 1) and np.all(flags["sigma_a"] == 1) and np.all(flags["sigma_t"] == 1)
+    theta[param.slices["log_sigma_s"]] = 0.0
+    assert not np.any(param.at_bound(theta)["sigma_s_prime"])
+
+
+def test_parameter_pushed_against_its_bound_is_reported_so():
+    """Noise-free data made with eta = 1.73, fitted with eta confined to (1.0, 1.5): the fit must press eta
+    against 1.5 and say so (at_bound +1, not determined, no 1 sigma), not report a 1 sigma for it."""
+    ms, truth = synth.make_series(PIGMENT, noise=False, seed=0)
+    assert truth["eta"] > 1.5
+    model = ModelOptions(grain_law="scattering", eta_bounds={"lo": 1.0, "hi": 1.5})
+    r = fit_pigment(ms[::2], model, FitOptions(wavelength_nm={"start": 400, "stop": 700, "step": 25}))
+    eta = r.quantities["eta"]
+    assert float(eta.value) == pytest.approx(1.5, abs=0.01)
+    assert int(eta.at_bound) == 1 and not bool(eta.determined) and np.isnan(eta.sigma)
+    assert "eta" in r.at_bounds() and "eta" in r.undetermined()
+    assert r.quantities["albedo"].at_bound is None  # alpha' -> 1 is a physical limit, never flagged
