@@ -12,7 +12,10 @@ Chebyshev series in (ln m, eta)) with its own NumPy code; where the fit uses the
 its own NumPy product quadrature (48 x 48 Gauss-Laguerre x Gauss-Legendre in slope space: close to, but not
 within 1e-8 of, the package's kink-split rule near grazing). Both timings are reported: the whole command
 (``fit_pigment``, compilation included, each run a fresh jit) and SciPy's run to its own convergence and to
-the first point where its cost is within 1e-8 relative of the package's final cost.
+the first point where its cost is within 1e-8 relative of the package's final cost. Two SciPy runs: 'trf' as it
+comes, and 'trf' with ``x_scale='jac'`` (SciPy's remedy for badly scaled parameters). Where SciPy stops above the
+package's final cost, the ratio of SciPy's time to the package's whole compiled solve (which ends lower) is a lower
+bound of the compiled solve's speed-up at SciPy's cost.
 
     python -m benchmarks.scipy_baseline [--smoke] [--repeats N]
 """
@@ -275,31 +278,55 @@ def run(smoke: bool = False, repeats: int = 5) -> dict:
         t = time.perf_counter()
         jax.block_until_ready(solve(*solve_args))
         warm_times.append(time.perf_counter() - t)
-    scipy_times, reach_times, scipy_cost, nfev, reached_cost = [], [], None, None, None
     target = jax_cost * (1.0 + 1e-8)
-    for _ in range(1 if smoke else repeats):
-        trace = []  # (seconds since start, cost) at every residual evaluation, Jacobian columns included
-
-        def fun(th, t0=None):
-            r = model.residuals(th)
-            trace.append((time.perf_counter(), 0.5 * float(r @ r)))
-            return r
-
-        t = time.perf_counter()
-        sol = least_squares(fun, theta0, method="trf", jac="2-point", xtol=1e-12, ftol=1e-12,
-                            gtol=1e-12, max_nfev=200000)
-        end = time.perf_counter()
-        scipy_times.append(end - t)
-        scipy_cost, nfev = float(sol.cost), int(sol.nfev)
-        hit = next(((tt, c) for tt, c in trace if c <= target), None)
-        if hit is not None:
-            reach_times.append(hit[0] - t)
-            reached_cost = hit[1]
-    rel = abs(scipy_cost - jax_cost) / jax_cost
 
     def stats(xs):
         return ({"median": statistics.median(xs), "min": min(xs), "max": max(xs), "runs": len(xs)} if xs else None)
 
+    def scipy_runs(options: dict) -> dict:
+        times, reach, cost, nfev, reached = [], [], None, None, None
+        for _ in range(1 if smoke else repeats):
+            trace = []  # (time, cost) at every residual evaluation, Jacobian columns included
+
+            def fun(th):
+                r = model.residuals(th)
+                trace.append((time.perf_counter(), 0.5 * float(r @ r)))
+                return r
+
+            t = time.perf_counter()
+            sol = least_squares(fun, theta0, jac="2-point", xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=200000,
+                                **options)
+            times.append(time.perf_counter() - t)
+            cost, nfev = float(sol.cost), int(sol.nfev)
+            hit = next(((tt, c) for tt, c in trace if c <= target), None)
+            if hit is not None:
+                reach.append(hit[0] - t)
+                reached = hit[1]
+        rel = abs(cost - jax_cost) / jax_cost
+        t_scipy = statistics.median(times)
+        return {
+            "options": {"method": "trf", **options},
+            "fit_s": stats(times) | {"nfev": nfev, "what": "to its own convergence (x/f/gtol 1e-12)"},
+            "cost": cost,
+            "to_jax_cost_s": stats(reach),
+            "first_cost_within_1e-8": reached,
+            "final_cost_rel_diff": rel,
+            "same_final_cost_1e-8": bool(rel <= 1e-8 or reach),
+            "speedup": t_scipy / statistics.median(jax_times),
+            "speedup_to_same_cost": statistics.median(reach) / statistics.median(jax_times) if reach else None,
+            "speedup_compiled_solve_to_same_cost": (statistics.median(reach) / statistics.median(warm_times)
+                                                    if reach else None),
+            # Where SciPy never gets down to the package's cost but the package ends at or below SciPy's: the
+            # package's whole compiled solve bounds its time to reach SciPy's final cost from above, so this
+            # ratio bounds the compiled solve's speed-up at SciPy's cost from below.
+            "speedup_compiled_solve_to_scipy_cost_at_least": (t_scipy / statistics.median(warm_times)
+                                                              if jax_cost <= cost * (1 + 1e-8) else None),
+        }
+
+    # 'trf' with the default scaling: what the issue names; with x_scale='jac': SciPy's documented remedy for
+    # badly scaled parameters, which a user meeting a bad local minimum would try next.
+    variants = [scipy_runs({}), scipy_runs({"x_scale": "jac"})]
+    first = variants[0]
     out = {
         "smoke": smoke,
         "n_parameters": prob.param.size,
@@ -313,19 +340,10 @@ def run(smoke: bool = False, repeats: int = 5) -> dict:
         "jax_fit_timings_last_run": jax_timings,
         "jax_compiled_solve_s": stats(warm_times) | {"what": "the compiled solve alone (start, every solver, "
                                                              "residuals and Jacobian at the solution), warm"},
-        "scipy_fit_s": stats(scipy_times) | {"nfev": nfev, "what": "least_squares('trf', 2-point) to its own "
-                                                                   "convergence (x/f/gtol 1e-12)"},
-        "scipy_to_jax_cost_s": stats(reach_times),
         "jax_cost": jax_cost,
-        "scipy_cost": scipy_cost,
-        "scipy_first_cost_within_1e-8": reached_cost,
-        "final_cost_rel_diff": rel,
-        "same_final_cost_1e-8": bool(rel <= 1e-8 or (scipy_cost < jax_cost and reach_times)),
-        "speedup": statistics.median(scipy_times) / statistics.median(jax_times),
-        "speedup_to_same_cost": (statistics.median(reach_times) / statistics.median(jax_times)
-                                 if reach_times else None),
-        "speedup_compiled_solve_to_same_cost": (statistics.median(reach_times) / statistics.median(warm_times)
-                                                if reach_times else None),
+        "scipy_cost": first["cost"],  # 'trf' as it comes (the issue's baseline); every variant below
+        "scipy": variants,
+        "speedup": first["speedup"],
         "target": "speedup >= 20 (issue 4 section 6)",
         "load_average": "/".join(f"{x:.1f}" for x in __import__("os").getloadavg()),
     }

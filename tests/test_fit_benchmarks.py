@@ -15,9 +15,11 @@ def test_scipy_baseline_smoke():
     out = scipy_baseline.run(smoke=True)
     # the NumPy model is the same model (an independent implementation of the same equations)
     assert out["numpy_vs_jax_residuals_rel"] < 1e-10
-    # the same function from the same start: the package's fit ends no higher than SciPy's (measured: here
-    # Dogleg reaches 15.06 after 1103 steps where trf, like Levenberg-Marquardt, stops in a minimum at 94.24)
+    # the same function from the same start: the package's fit ends no higher than SciPy's 'trf' as it comes
+    # (measured 2026-12-13 with gunjo.yaml's sigma_s' bound of 1e4 mm^-1: both end at 93.576; trf with
+    # x_scale='jac', also run, finds 15.05 here, and BENCHMARKS.md says so)
     assert out["jax_cost"] <= out["scipy_cost"] * (1 + 1e-6)
+    assert out["scipy"][0]["options"] == {"method": "trf"} and out["scipy_cost"] == out["scipy"][0]["cost"]
     assert out["speedup"] > 0
 
 
