@@ -308,11 +308,13 @@ display(Image(filename=str(nf.write_corner(post, OUT / "corner.png"))))'''),
 Two views of the same question, *which numbers did the data fix?*
 
 * the least-squares fit: directions of the Jacobian with (numerically) zero singular value, and the quantities
-  whose gradient lies along them ("undetermined"), or whose 1σ exceeds half their value ("poorly determined");
+  whose gradient lies along them or that the data press against a bound of their range ("undetermined", "at a
+  bound"), or whose 1σ exceeds half their value ("poorly determined");
 * the posterior: quantities whose posterior is hardly narrower than their prior ("set by the prior"),
   strongly correlated pairs, singular directions of the Fisher information, parameters at a bound.'''),
         ("code", r'''
 print("least squares, undetermined:     ", result.undetermined() or "none")
+print("least squares, at a bound:       ", result.at_bounds() or "none")
 print("least squares, poorly determined:", result.poorly_determined() or "none")
 ident = summary["identifiability"]
 print("posterior, set by the prior:     ", ident["set_by_prior"] or "none")
