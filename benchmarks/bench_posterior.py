@@ -248,7 +248,9 @@ def main(argv=None) -> int:
     ap.add_argument("--skip", nargs="*", default=[], choices=["cli", "gunjo", "vectorize", "ess"])
     ap.add_argument("--problem", choices=["gunjo", "small"], default="gunjo",
                     help="problem of the vectorize and ESS/s comparisons (small: the 8-parameter SYNTHETIC case)")
-    ap.add_argument("--out", default=None)
+    ap.add_argument("--out", default=None, help="write the full result (every run) to this JSON file")
+    ap.add_argument("--compact", action="store_true",
+                    help="print only the summaries (medians, spreads), not every run (what BENCHMARKS.md shows)")
     a = ap.parse_args(argv)
     import tempfile
 
@@ -274,8 +276,17 @@ def main(argv=None) -> int:
         with open(a.out + ".tmp", "w") as f:
             f.write(text)
         os.replace(a.out + ".tmp", a.out)
-    print(text)
+    print(json.dumps(_compact(result), indent=1) if a.compact else text)
     return 0
+
+
+def _compact(x):
+    """The result without its per-run rows and per-statistic value lists (the summaries stay)."""
+    if isinstance(x, dict):
+        return {k: _compact(v) for k, v in x.items() if k not in ("runs", "values")}
+    if isinstance(x, list):
+        return [_compact(v) for v in x]
+    return x
 
 
 if __name__ == "__main__":
