@@ -6,11 +6,12 @@ the fitter both call :func:`predict_spectrum`, so that what is generated is exac
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from typing import Literal
 
-import equinox as eqx
+import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
@@ -24,8 +25,12 @@ __all__ = ["PigmentParameters", "GrainLaw", "predict_spectrum", "resolve_rho_dt_
 GrainLaw = Literal["paper", "power", "scattering"]
 
 
-class PigmentParameters(eqx.Module):
-    """Physical parameters of one pigment, shared by all grains of a series (physical units).
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True, eq=False)
+class PigmentParameters:
+    """Physical parameters of one pigment, shared by all grains of a series (physical units): a frozen
+    dataclass registered as a JAX pytree (``d_ref_um`` static), so that it passes through jit, vmap and grad.
+    (Not an ``equinox.Module``: importing equinox costs a warm command-line fit ~0.15 s it does not need.)
 
     Attributes:
         sigma_a: absorption coefficient on the wavelength grid, mm^-1, shape (n_wl,).
@@ -45,7 +50,7 @@ class PigmentParameters(eqx.Module):
     beta: Float[Array, ""]
     k: Float[Array, ""]
     gamma: Float[Array, ""]
-    d_ref_um: float = eqx.field(static=True)
+    d_ref_um: float = dataclasses.field(metadata=dict(static=True))
 
 
 def predict_spectrum(
