@@ -791,6 +791,10 @@ def _make_solve(problem: FitProblem, fit: FitOptions) -> Callable:
 
     solvers = [_solver(k, fit) for k in _solver_keys(fit)]
     residuals, plain, _ = _residual_function(problem)
+    # A jit inside the program: optimistix traces the residuals (and their JVPs, batched for the Jacobian) many
+    # times over for each solver; through a jitted function every retrace after the first reuses its jaxpr
+    # (trace + lower of the solve 5.2 -> 1.8 s, the compiled program the same; BENCHMARKS.md "fit").
+    residuals = jax.jit(residuals)
 
     def fn(theta, args):
         return residuals(theta, *args)
