@@ -35,7 +35,7 @@ from typing import Any
 __all__ = ["Helper", "run", "submit", "using", "status"]
 
 # Modules whose functions the helper may run: numpy/colour/matplotlib only, no JAX (checked by a test).
-ALLOWED_MODULES = ("naraehon_fit._measurement", "naraehon_fit._report", "naraehon_fit._colour", "naraehon_fit._offload")
+ALLOWED_MODULES = ("naraehon_fit._measurement", "naraehon_fit._report", "naraehon_fit._offload")
 # What the helper imports while the main process imports JAX.
 PRELOAD = ("numpy", "colour", "matplotlib", "matplotlib.figure")
 # The longest wait for one answer (s); beyond it the helper is dropped and the work done locally.
@@ -87,9 +87,8 @@ class Helper:
     request is refused, so that callers compute locally.
     """
 
-    def __init__(self, process: subprocess.Popen, started: float | None = None):
+    def __init__(self, process: subprocess.Popen):
         self.process = process
-        self.started = time.perf_counter() if started is None else started
         self.failure: str | None = None
         self.closed = False
         self.calls = 0

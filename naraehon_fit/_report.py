@@ -28,6 +28,11 @@ __all__ = ["delta_e2000", "lab_d65", "fit_document", "write_outputs", "atomic_wr
 FIT_JSON_VERSION = 1
 
 
+def _f64(v) -> np.ndarray:
+    """A plain float64 numpy array: what is sent to the helper process (a JAX array would import JAX there)."""
+    return np.asarray(v, dtype=np.float64)
+
+
 # --- colour -------------------------------------------------------------------------------------------------
 
 
@@ -72,9 +77,8 @@ def delta_e2000(
     held at their end values beyond the grid."""
     from ._offload import run
 
-    f64 = lambda v: np.asarray(v, dtype=np.float64)  # noqa: E731 - plain numpy (a JAX array would import JAX there)
     # in the fit-pigment helper process when there is one (_offload.py): colour-science is imported there
-    return run(_colour_delta_e2000, f64(wavelength_nm), f64(a), f64(b))
+    return run(_colour_delta_e2000, _f64(wavelength_nm), _f64(a), _f64(b))
 
 
 def _colour_delta_e2000(wavelength_nm: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -282,15 +286,14 @@ def plot_inputs(result, delta_e: np.ndarray, band: dict | None = None) -> dict[s
         labels.append(lab + f"{prob.d_um[i]:g} µm  ΔE={float(delta_e[i]):.2f}")
     synthetic = any(bool((m.sample or {}).get("synthetic")) for m in prob.measurements)
     title = f"{(prob.measurements[0].sample or {}).get('pigment', '')}  law: {result.grain_law}"
-    f64 = lambda v: np.asarray(v, dtype=np.float64)  # noqa: E731
     return {
-        "wavelength_nm": f64(prob.wavelength_nm),
-        "d_um": f64(prob.d_um),
-        "data": f64(prob.y),
-        "model": f64(result.model_spectra),
+        "wavelength_nm": _f64(prob.wavelength_nm),
+        "d_um": _f64(prob.d_um),
+        "data": _f64(prob.y),
+        "model": _f64(result.model_spectra),
         "labels": labels,
         "title": title + ("  (SYNTHETIC data)" if synthetic else ""),
-        "band": None if band is None else {k: f64(band[k]) for k in ("p2.5", "p97.5")},
+        "band": None if band is None else {k: _f64(band[k]) for k in ("p2.5", "p97.5")},
     }
 
 
@@ -333,13 +336,6 @@ def submit_plot(result, delta_e: np.ndarray, band: dict | None = None):
     from ._offload import submit
 
     return submit(render_png, **plot_inputs(result, delta_e, band))
-
-
-def plot_png(result, delta_e: np.ndarray, band: dict | None = None) -> bytes:
-    """fit.png: data (points) and model (lines) per grain, and the residuals below. Returns PNG bytes.
-    ``band``: the posterior predictive percentiles ("p2.5", "p97.5", arrays like the data), drawn as a shaded
-    95% band around each spectrum."""
-    return submit_plot(result, delta_e, band).result()
 
 
 def write_outputs(out_dir: str | os.PathLike, doc: dict[str, Any], png: bytes | None) -> list[pathlib.Path]:

@@ -68,7 +68,7 @@ def main() -> int:
     from naraehon_fit._cli import main as cli_main
     from naraehon_fit._offload import Helper
 
-    rc = cli_main(argv, helper=None if process is None else Helper(process, t_start), t_start=t_start)
+    rc = cli_main(argv, helper=None if process is None else Helper(process), t_start=t_start)
     # Every output is written and closed (atomically) by now. Skip the interpreter's teardown, which spends
     # ~0.2-0.4 s here freeing JAX's runtime and thousands of modules: flush what Python buffers, then leave.
     for stream in (sys.stdout, sys.stderr):
