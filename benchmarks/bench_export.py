@@ -6,7 +6,7 @@
                                                       # the roughplastic export vs the model over albedo and m
     python benchmarks/bench_export.py --smoke         # one quick scene-driven export (run by the tests)
 
-Data: fit.json-shaped files holding the SYNTHETIC truth of naraehon_fit.synth (tests/_export_fixtures.py) for
+Data: fit.json-shaped files holding the SYNTHETIC truth of naraehon_fit.spectra.synth (tests/_export_fixtures.py) for
 the four synthetic series, 16 wavelengths (400-700 nm, 20 nm): a library of 4 pigments, 19 grains.
 """
 
@@ -35,7 +35,7 @@ def _fits(tmp):
 
 
 def _everything(fits, out):
-    from naraehon_fit._export import export
+    from naraehon_fit.outputs.export import export
 
     n = 0
     n += len(export(fits, os.path.join(out, "lib.json"), fmt="json"))
@@ -45,9 +45,9 @@ def _everything(fits, out):
 
 
 def _scene_driven(fits, out, pigments=None):
-    from naraehon_fit._export import export
-    from naraehon_fit._library import GrainRequest
-    from naraehon_fit._scene import Scene
+    from naraehon_fit.outputs.export import export
+    from naraehon_fit.outputs.library import GrainRequest
+    from naraehon_fit.outputs.scene import Scene
 
     if pigments is None:
         pigments = {"gunjo-artificial-synthetic": (GrainRequest(9), GrainRequest(14)),
@@ -83,8 +83,8 @@ def gray_materials(directory: str, albedo: float, m: float, eta: float) -> tuple
     ``eta``, written by the exporter itself (``_renderers.write_mitsuba``, RGB mode): its ``_medium``,
     ``_boundary`` and ``_plastic`` (roughplastic: diffuse_reflectance = R(albedo) x tbar). R and tbar come from
     the same functions the library uses (dipole_total, rho_dt_hemispherical_average). Returns (xml, id)."""
-    from naraehon_fit._library import SCHEMA_ID, SCHEMA_VERSION
-    from naraehon_fit._renderers import material_id, write_mitsuba
+    from naraehon_fit.outputs.library import SCHEMA_ID, SCHEMA_VERSION
+    from naraehon_fit.outputs.renderers import material_id, write_mitsuba
     from naraehon_fit.optics import dipole_total, rho_dt_hemispherical_average
 
     total = float(dipole_total(1.0 - albedo, albedo, eta))
@@ -191,7 +191,7 @@ def main(argv=None) -> int:
         return 0
     if args.smoke:
         with tempfile.TemporaryDirectory() as tmp:
-            from naraehon_fit._library import GrainRequest
+            from naraehon_fit.outputs.library import GrainRequest
             import _export_fixtures as fx
 
             # one pigment (the scene of the benchmark, less rokusho): the pipeline, not a figure

@@ -19,7 +19,7 @@
    - wavelength-independent terms hoisted (scalar eta and m: rho_dt evaluated once per spectrum) against
      recomputed per wavelength (eta and m broadcast to the wavelength grid: same values, rho_dt per sample).
 
-Inputs are SYNTHETIC: the artificial-gunjo truth of ``naraehon_fit.synth`` on 400-700 nm, grain sizes of Table 1,
+Inputs are SYNTHETIC: the artificial-gunjo truth of ``naraehon_fit.spectra.synth`` on 400-700 nm, grain sizes of Table 1,
 geometry 45 deg / 0 deg with a 0.5 mm spot (that of the synthetic set). Timings: compiled first, then the
 median (min-max) of ``--runs`` runs; see benchmarks/_timing.py.
 """
@@ -49,8 +49,8 @@ GEOMETRY = nf.Geometry(45.0, 0.0, 180.0, 0.5)
 
 def inputs(n_spectra: int, n_wl: int, dtype):
     """sigma_a, sigma_s' (n_spectra, n_wl), m (n_spectra,), eta () from the synthetic truth."""
-    from naraehon_fit._grain import roughness_from_grain
-    from naraehon_fit.synth import TRUTH, sigma_a_truth, sigma_s_truth
+    from naraehon_fit.physics.grains.sizes import roughness_from_grain
+    from naraehon_fit.spectra.synth import TRUTH, sigma_a_truth, sigma_s_truth
 
     t = TRUTH["gunjo-artificial"]
     wl = np.linspace(400.0, 700.0, n_wl)

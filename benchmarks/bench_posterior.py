@@ -55,19 +55,19 @@ def _machine():
 
 def _problem(smoke: bool):
     """(log-posterior, theta0, label) of the benchmark problem."""
-    from naraehon_fit._posterior import make_log_posterior, posterior_problem
-    from naraehon_fit._posterior_options import PosteriorOptions
-    from naraehon_fit._priors import build_prior
+    from naraehon_fit.posterior.sampler import make_log_posterior, posterior_problem
+    from naraehon_fit.posterior.options import PosteriorOptions
+    from naraehon_fit.posterior.priors import build_prior
 
     opts = PosteriorOptions()
     if smoke:
-        from naraehon_fit._posterior_cases import small_problem
+        from naraehon_fit.posterior.cases import small_problem
 
         problem, theta, _ = small_problem(0.05)
         lp = make_log_posterior(problem, build_prior(problem.param, opts.priors))
         return lp, theta, "small SYNTHETIC problem (4 wavelengths, 3 grains, 8 parameters)", None
-    from naraehon_fit._config import load_config
-    from naraehon_fit._fit import fit_pigment
+    from naraehon_fit.spectra.config import load_config
+    from naraehon_fit.fit.core import fit_pigment
 
     cfg = load_config(REPO / "configs" / "gunjo.yaml")
     ms = cfg.load_measurements(include_held_out=False)
@@ -80,7 +80,7 @@ def _problem(smoke: bool):
 def bench_gunjo(repeats: int, out_root: pathlib.Path, fitted) -> dict:
     """The posterior step of ``fit-pigment --config configs/gunjo.yaml`` (sample_posterior: the B-spline refit,
     the start, emcee to convergence with the HDF5 chain, the summary), repeated."""
-    from naraehon_fit._posterior import sample_posterior
+    from naraehon_fit.posterior.sampler import sample_posterior
 
     cfg, res = fitted
     rows = []
@@ -117,7 +117,7 @@ def bench_cli(repeats: int, out_root: pathlib.Path) -> dict:
     for r in range(repeats + 1):
         out = out_root / f"cli{r}"
         t = time.perf_counter()
-        p = subprocess.run([sys.executable, "-m", "naraehon_fit._cli", "--config", str(REPO / "configs" / "gunjo.yaml"),
+        p = subprocess.run([sys.executable, "-m", "naraehon_fit.cli.main", "--config", str(REPO / "configs" / "gunjo.yaml"),
                             "--out", str(out), "--quiet"], cwd=REPO, capture_output=True, text=True)
         wall = time.perf_counter() - t
         if p.returncode not in (0, 3):
@@ -145,8 +145,8 @@ def bench_vectorize(lp, theta0, steps: int, repeats: int, opts=None) -> dict:
     proposals, acceptance and bookkeeping), which vectorizing cannot speed up."""
     import emcee
 
-    from naraehon_fit._posterior import _emcee_moves, _split_sizes, _walkers, run_emcee
-    from naraehon_fit._posterior_options import PosteriorOptions
+    from naraehon_fit.posterior.sampler import _emcee_moves, _split_sizes, _walkers, run_emcee
+    from naraehon_fit.posterior.options import PosteriorOptions
 
     opts = opts or PosteriorOptions()
     nw = _walkers(opts, lp.ndim)
@@ -205,8 +205,8 @@ def bench_vectorize(lp, theta0, steps: int, repeats: int, opts=None) -> dict:
 def bench_nuts(lp, theta0, repeats: int, smoke: bool) -> dict:
     """NUTS (blackjax) on the same log-density: wall time (compilation included: run_nuts traces a new programme
     per call), min ESS over the sampled parameters, R-hat."""
-    from naraehon_fit._posterior import _tau, run_nuts
-    from naraehon_fit._posterior_options import PosteriorOptions
+    from naraehon_fit.posterior.sampler import _tau, run_nuts
+    from naraehon_fit.posterior.options import PosteriorOptions
 
     opts = PosteriorOptions(sampler="nuts", nuts={"chains": 2, "warmup": 30, "samples": 30}) if smoke else \
         PosteriorOptions(sampler="nuts")
@@ -225,8 +225,8 @@ def bench_nuts(lp, theta0, repeats: int, smoke: bool) -> dict:
 
 def bench_emcee_small(lp, theta0, repeats: int) -> dict:
     """--smoke only: emcee to a tiny cap on the small problem (the gunjo rows give emcee's ESS/s otherwise)."""
-    from naraehon_fit._posterior import _tau, run_emcee
-    from naraehon_fit._posterior_options import PosteriorOptions
+    from naraehon_fit.posterior.sampler import _tau, run_emcee
+    from naraehon_fit.posterior.options import PosteriorOptions
 
     o = PosteriorOptions(convergence={"check_every": 50, "max_steps": 100})
     rows = []

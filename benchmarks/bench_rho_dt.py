@@ -8,7 +8,7 @@ subset of ``--n-ref`` points plus ``--n-grazing`` grazing-angle points and the 4
 against the library at a much higher setting on the whole batch. float32: largest difference from the float64
 result of the same setting, relative to it.
 
-The tabulated method (``rho_dt(..., method="table")``, :mod:`naraehon_fit.optics._rho_dt_table`) covers
+The tabulated method (``rho_dt(..., method="table")``, :mod:`naraehon_fit.physics.rho_dt_table`) covers
 theta <= 75 deg and eta in [1, 3] only, so every method is also checked on a second sample inside that domain
 (theta uniform in [0, 75] deg, same m and eta laws, plus its 32 corners theta in {0, 45, 60, 75} deg x
 m in {0.01, 0.1, 0.5, 1} x eta in {1.05, 3}), against the same reference and against the high setting. The table
@@ -32,8 +32,7 @@ import numpy as np
 
 import naraehon_fit  # noqa: F401  (enables float64)
 from naraehon_fit.optics import rho_dt, rho_dt_table
-from naraehon_fit.optics import _rho_dt as impl
-
+from naraehon_fit.physics import rho_dt as impl
 from .rho_dt_reference import rho_dt_reference
 
 SETTINGS = [  # (n_tau, n_phi, n_fill): the front from 1e-4 to 5e-11 (five settings keep make bench short)

@@ -4,7 +4,7 @@ wavelengths (31 to 401), with the growth exponent fitted and stated.
     python -m benchmarks.bench_scaling [--runs 5] [--cold-runs 5]
     python -m benchmarks.bench_scaling --smoke      # tiny sweep (the test suite runs this)
 
-Data: SYNTHETIC, noise-free spectra of the artificial-gunjo truth of ``naraehon_fit.synth`` through
+Data: SYNTHETIC, noise-free spectra of the artificial-gunjo truth of ``naraehon_fit.spectra.synth`` through
 :func:`predict_spectrum` under the ``paper`` grain law, geometry 45/0 deg with a 0.5 mm spot, std 0.002 given;
 grain sizes cycle through Table 1 (100 ... 5 µm), so that N spectra are N grains (repeating after 8). The fit is
 :func:`naraehon_fit.fit_pigment`'s own program (law ``paper``, default options, grid 400-700 nm).
@@ -38,8 +38,8 @@ SIZES_UM = (100.0, 70.0, 50.0, 30.0, 15.0, 10.0, 7.0, 5.0)
 
 def series(n_spectra: int, n_wl: int):
     import naraehon_fit as nf
-    from naraehon_fit._model import predict_spectrum
-    from naraehon_fit.synth import truth_parameters
+    from naraehon_fit.physics.pigment import predict_spectrum
+    from naraehon_fit.spectra.synth import truth_parameters
 
     wl = np.linspace(400.0, 700.0, n_wl)
     p = truth_parameters("gunjo-artificial", wl)
@@ -56,8 +56,8 @@ def series(n_spectra: int, n_wl: int):
 
 
 def one_point(n_spectra: int, n_wl: int, runs: int, cold_runs: int) -> dict:
-    from naraehon_fit import _fit
-    from naraehon_fit._options import FitOptions, ModelOptions
+    from naraehon_fit.fit import core as _fit
+    from naraehon_fit.fit.options import FitOptions, ModelOptions
 
     ms = series(n_spectra, n_wl)
     fit = FitOptions(wavelength_nm={"start": 400.0, "stop": 700.0, "step": 300.0 / (n_wl - 1)})

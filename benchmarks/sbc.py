@@ -1,7 +1,7 @@
 """Simulation-based calibration of the posterior (issue 5, section 4; Talts et al. 2018).
 
 For each of N data sets (default 50): theta* is drawn from the prior, SYNTHETIC spectra are generated from it
-(the small 4-wavelength, 3-grain problem of naraehon_fit._posterior_cases, a 0.05 mm spot, Gaussian noise of
+(the small 4-wavelength, 3-grain problem of naraehon_fit.posterior.cases, a 0.05 mm spot, Gaussian noise of
 constant std), the posterior is sampled with emcee to convergence, and for every sampled parameter we record
 whether theta* lies inside the central 68% and 95% credible intervals, and its rank among the posterior draws.
 A calibrated posterior covers 68% and 95% on average over the prior (target: within +-5 points).
@@ -38,10 +38,10 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=None)
     a = ap.parse_args(argv)
 
-    from naraehon_fit._posterior import _tau, make_log_posterior, run_emcee
-    from naraehon_fit._posterior_cases import small_problem, with_data
-    from naraehon_fit._posterior_options import PosteriorOptions
-    from naraehon_fit._priors import build_prior
+    from naraehon_fit.posterior.sampler import _tau, make_log_posterior, run_emcee
+    from naraehon_fit.posterior.cases import small_problem, with_data
+    from naraehon_fit.posterior.options import PosteriorOptions
+    from naraehon_fit.posterior.priors import build_prior
 
     opts = PosteriorOptions(walkers=a.walkers, convergence={"max_steps": a.max_steps, "check_every": 100})
     base, _, _ = small_problem(a.spot_mm)

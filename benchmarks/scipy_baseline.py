@@ -80,7 +80,7 @@ class NumpyTable:
     (the package's limits, MODEL.md / _rho_dt_table.py)."""
 
     def __init__(self):
-        from naraehon_fit.optics._rho_dt_table import _table
+        from naraehon_fit.physics.rho_dt_table import _table
 
         t = _table()
         self.coefs, self.c_edges = t["coefs"], t["c_edges"]
@@ -227,8 +227,8 @@ def _total(sigma_a, sigma_s, eta):
 def _problem(smoke: bool):
     import warnings
 
-    from naraehon_fit._config import load_config
-    from naraehon_fit._fit import prepare
+    from naraehon_fit.spectra.config import load_config
+    from naraehon_fit.fit.core import prepare
 
     cfg = load_config("configs/gunjo.yaml")
     with warnings.catch_warnings():
@@ -250,7 +250,7 @@ def run(smoke: bool = False, repeats: int = 5) -> dict:
     import jax.numpy as jnp
     from scipy.optimize import least_squares
 
-    from naraehon_fit._fit import _start_theta_traced, fit_pigment
+    from naraehon_fit.fit.core import _start_theta_traced, fit_pigment
 
     cfg, ms, fit, prob = _problem(smoke)
     theta0 = np.asarray(jax.jit(lambda y: _start_theta_traced(prob, fit, y))(jnp.asarray(prob.y)))
@@ -268,8 +268,7 @@ def run(smoke: bool = False, repeats: int = 5) -> dict:
         jax_cost = res.cost
         jax_timings = dict(res.timings)
     # the compiled solve alone (what remains once the program is compiled: a warm, in-process fit)
-    from naraehon_fit import _fit
-
+    from naraehon_fit.fit import core as _fit
     solve = _fit._make_solve(prob, fit)
     solve_args = (jnp.asarray(prob.y), jnp.asarray(prob.weight), jnp.zeros((1, prob.param.size)))
     jax.block_until_ready(solve(*solve_args))  # compile

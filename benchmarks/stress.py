@@ -360,12 +360,12 @@ ADV_SIZES_UM = (5.0, 30.0)
 
 
 def _synthetic_series(geometry, sizes_um=ADV_SIZES_UM, grid=ADV_GRID, rel_noise=0.01, seed=0):
-    """SYNTHETIC data: the truth of ``naraehon_fit.synth`` (artificial gunjo) through
+    """SYNTHETIC data: the truth of ``naraehon_fit.spectra.synth`` (artificial gunjo) through
     :func:`predict_spectrum` (grain law ``paper``) at ``geometry``, with Gaussian noise of std
     0.002 + rel_noise x value (stated as the measurement std)."""
     import naraehon_fit as nf
-    from naraehon_fit._model import predict_spectrum
-    from naraehon_fit.synth import truth_parameters
+    from naraehon_fit.physics.pigment import predict_spectrum
+    from naraehon_fit.spectra.synth import truth_parameters
 
     wl = np.arange(grid[0], grid[1] + 0.5 * grid[2], grid[2])
     p = truth_parameters("gunjo-artificial", wl)
@@ -402,7 +402,7 @@ def adversarial_cases(grid=ADV_GRID) -> list[tuple[str, list, Any, Any]]:
     """(name, measurements, ModelOptions, FitOptions) of the adversarial fits (SYNTHETIC data), in the order of
     :data:`ADVERSARIAL_NAMES`."""
     import naraehon_fit as nf
-    from naraehon_fit._options import FitOptions, ModelOptions
+    from naraehon_fit.fit.options import FitOptions, ModelOptions
 
     geom = nf.Geometry(45.0, 0.0, 180.0, 0.5)
     base = _synthetic_series(geom, grid=grid)
@@ -466,7 +466,7 @@ def check_result(res) -> tuple[bool, str]:
 
 def run_fit_case(name, measurements, model, fit) -> FitOutcome:
     import naraehon_fit as nf
-    from naraehon_fit._errors import InputError
+    from naraehon_fit.errors import InputError
 
     t0 = time.perf_counter()
     try:
@@ -539,7 +539,7 @@ def markdown(results: Sequence[SweepResult], fits: Sequence[FitOutcome] | None, 
     if fits is not None:
         lines += [
             "",
-            f"Adversarial fits (SYNTHETIC data from `naraehon_fit.synth`'s artificial-gunjo truth through "
+            f"Adversarial fits (SYNTHETIC data from `naraehon_fit.spectra.synth`'s artificial-gunjo truth through "
             f"`predict_spectrum`, {int((ADV_GRID[1] - ADV_GRID[0]) / ADV_GRID[2]) + 1} wavelengths, law 'paper' "
             f"unless named): **{sum(not f.clear for f in fits)} without a clear status** (target 0).",
             "",

@@ -12,31 +12,31 @@ import jax as _jax
 if _os.environ.get("NARAEHON_FIT_X64", "1") != "0":
     _jax.config.update("jax_enable_x64", True)
 
-from . import optics as optics
-from ._geometry import Geometry as Geometry
-from ._grain import (
+from naraehon_fit import optics as optics
+from naraehon_fit.physics.geometry import Geometry as Geometry
+from naraehon_fit.physics.grains.sizes import (
     darkening_factor as darkening_factor,
     grain_size_table as grain_size_table,
     grain_size_um as grain_size_um,
     roughness_from_grain as roughness_from_grain,
 )
-from ._measurement import Measurement as Measurement, Provenance as Provenance
-from ._readers import InputWarning as InputWarning, read_measurement as read_measurement
-from ._config import Config as Config, load_config as load_config
-from ._posterior import PosteriorResult as PosteriorResult, sample_posterior as sample_posterior
-from ._posterior_options import PosteriorOptions as PosteriorOptions
-from ._reflectance import reflectance_components as reflectance_components, reflectance_factor as reflectance_factor
-from ._fit import (
+from naraehon_fit.spectra.measurement import Measurement as Measurement, Provenance as Provenance
+from naraehon_fit.spectra.readers import InputWarning as InputWarning, read_measurement as read_measurement
+from naraehon_fit.spectra.config import Config as Config, load_config as load_config
+from naraehon_fit.posterior.sampler import PosteriorResult as PosteriorResult, sample_posterior as sample_posterior
+from naraehon_fit.posterior.options import PosteriorOptions as PosteriorOptions
+from naraehon_fit.physics.reflectance import reflectance_components as reflectance_components, reflectance_factor as reflectance_factor
+from naraehon_fit.fit.core import (
     FitFailed as FitFailed,
     FitResult as FitResult,
     compare_laws as compare_laws,
     fit_pigment as fit_pigment,
 )
-from ._predict import FittedModel as FittedModel, load_fit as load_fit, predict as predict
-from ._options import FitOptions as FitOptions, ModelOptions as ModelOptions
-from ._posterior import write_corner as write_corner
-from ._report import delta_e2000 as delta_e2000
-from ._api import export as export, save_fit as save_fit
+from naraehon_fit.fit.predict import FittedModel as FittedModel, load_fit as load_fit, predict as predict
+from naraehon_fit.fit.options import FitOptions as FitOptions, ModelOptions as ModelOptions
+from naraehon_fit.posterior.sampler import write_corner as write_corner
+from naraehon_fit.outputs.report import delta_e2000 as delta_e2000
+from naraehon_fit.outputs.save import export as export, save_fit as save_fit
 
 __version__ = "0.1.0"
 
@@ -44,8 +44,9 @@ __version__ = "0.1.0"
 def __getattr__(name):
     # Submodules with heavy dependencies (jsonschema, colour-science, OpenEXR) load on first use, so that
     # `import naraehon_fit` stays fast: `naraehon_fit.library.load(...)` works without an explicit import.
-    if name in ("library", "synth"):
+    lazy = {"library": "library", "synth": "synth"}
+    if name in lazy:
         import importlib
 
-        return importlib.import_module(f"{__name__}.{name}")
+        return importlib.import_module(f"{__name__}.{lazy[name]}")
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

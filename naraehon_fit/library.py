@@ -1,9 +1,9 @@
 """The JSON parameter library of fitted pigments (``fit-pigment export``): ``naraehon_fit.library.load(path)``.
 
-See :mod:`naraehon_fit._library` for what the file holds and its units.
+See :mod:`naraehon_fit.outputs.library` for what the file holds and its units.
 """
 
-from ._library import (
+from naraehon_fit.outputs.library import (
     SCHEMA_ID as SCHEMA_ID,
     SCHEMA_VERSION as SCHEMA_VERSION,
     GrainRequest as GrainRequest,

@@ -1,4 +1,4 @@
-"""The ``fit-pigment`` command's launcher: starts the colour helper process, then runs ``naraehon_fit._cli``.
+"""The ``fit-pigment`` command's launcher: starts the colour helper process, then runs ``naraehon_fit.cli.main``.
 
 A fit from the command line needs JAX (~1.3 s to import here) and colour-science with matplotlib (~1 s). One
 process cannot import both at once; two can, on two cores. So before importing ``naraehon_fit`` (whose
@@ -30,7 +30,7 @@ pkg.__path__ = list(spec.submodule_search_locations)
 pkg.__spec__ = spec
 pkg.__file__ = spec.origin
 sys.modules["naraehon_fit"] = pkg
-from naraehon_fit import _offload
+from naraehon_fit.startup import helper as _offload
 sys.exit(_offload.serve())
 """
 
@@ -61,12 +61,12 @@ def start_helper() -> subprocess.Popen | None:
 
 
 def main() -> int:
-    """Entry point of ``fit-pigment``: exits the process with the command's status (see ``naraehon_fit._cli``)."""
+    """Entry point of ``fit-pigment``: exits the process with the command's status (see ``naraehon_fit.cli.main``)."""
     t_start = time.perf_counter()
     argv = sys.argv[1:]
     process = start_helper() if _wants_helper(argv) else None
-    from naraehon_fit._cli import main as cli_main
-    from naraehon_fit._offload import Helper
+    from naraehon_fit.cli.main import main as cli_main
+    from naraehon_fit.startup.helper import Helper
 
     rc = cli_main(argv, helper=None if process is None else Helper(process), t_start=t_start)
     # Every output is written and closed (atomically) by now. Skip the interpreter's teardown, which spends

@@ -1,7 +1,7 @@
 """Inputs of the export tests and benchmark (all SYNTHETIC).
 
 * :func:`write_real_fit` / :func:`run_real_export`: a REAL fit. Spectra made with the forward model from the
-  synthetic truth of :mod:`naraehon_fit.synth`, plus seeded Gaussian noise, fitted by
+  synthetic truth of :mod:`naraehon_fit.spectra.synth`, plus seeded Gaussian noise, fitted by
   :func:`naraehon_fit.fit_pigment`, given a short posterior by :func:`naraehon_fit.sample_posterior`, and
   written by :func:`naraehon_fit.save_fit` (what ``fit-pigment`` calls). Then the export command
   (``fit-pigment export``) runs on that fit.json in every format, and once from a scene file. The session
@@ -46,7 +46,7 @@ def real_series():
     import jax
 
     from naraehon_fit import Geometry, Measurement, Provenance
-    from naraehon_fit._model import predict_spectrum
+    from naraehon_fit.physics.pigment import predict_spectrum
 
     wl = np.arange(REAL_GRID["start"], REAL_GRID["stop"] + 0.5 * REAL_GRID["step"], REAL_GRID["step"])
     geom = Geometry(**synth.GEOMETRY)
@@ -58,7 +58,7 @@ def real_series():
     out = []
     for g, dd, r in zip(REAL_GRAINS, d, clean):
         std = 0.002 + 0.01 * r
-        how = (f"SYNTHETIC: predict_spectrum of naraehon_fit.synth truth '{REAL_SOURCE}' ({REAL_LAW} law), "
+        how = (f"SYNTHETIC: predict_spectrum of naraehon_fit.spectra.synth truth '{REAL_SOURCE}' ({REAL_LAW} law), "
                f"grain {g} ({dd:g} µm), + N(0, (0.002 + 0.01 R)^2) noise, seed {REAL_SEED} "
                "(tests/_export_fixtures.py)")
         out.append(Measurement(wl, r + std * rng.standard_normal(r.shape), geom, std=std, grain=g,
@@ -73,7 +73,7 @@ def _save_fit(result, directory, posterior):
     try:
         from naraehon_fit import save_fit
     except ImportError:  # a tree without the public save_fit: the two calls fit-pigment itself makes
-        from naraehon_fit._report import fit_document, write_outputs
+        from naraehon_fit.outputs.report import fit_document, write_outputs
 
         doc = fit_document(result, posterior=None if posterior is None else posterior.to_json())
         return str(write_outputs(directory, doc, None)[-1])
@@ -83,8 +83,8 @@ def _save_fit(result, directory, posterior):
 def write_real_fit(directory) -> str:
     """Fit :func:`real_series` and write ``directory/fit.json`` the way fit-pigment does; returns its path."""
     from naraehon_fit import PosteriorOptions, fit_pigment, sample_posterior
-    from naraehon_fit._options import FitOptions, ModelOptions
-    from naraehon_fit._posterior_options import ConvergenceOptions
+    from naraehon_fit.fit.options import FitOptions, ModelOptions
+    from naraehon_fit.posterior.options import ConvergenceOptions
 
     result = fit_pigment(real_series(), ModelOptions(grain_law=REAL_LAW, fixed=REAL_FIXED),
                          FitOptions(wavelength_nm=REAL_GRID))
@@ -112,7 +112,7 @@ def run_real_export(directory) -> dict:
     """:func:`write_real_fit`, then ``fit-pigment export`` on it: json (default), pbrt, mitsuba, blender, exr
     and the scene-driven export of REAL_SCENE. Returns the paths (``fit``, ``json``, one folder per format,
     ``scene`` and ``scene_file``) and the files each run wrote (``written``: format -> list)."""
-    from naraehon_fit._export import export
+    from naraehon_fit.outputs.export import export
 
     d = os.fspath(directory)
     fit = write_real_fit(os.path.join(d, "fit"))
@@ -121,7 +121,7 @@ def run_real_export(directory) -> dict:
     for fmt in ("pbrt", "mitsuba", "blender", "exr"):
         out[fmt] = os.path.join(d, fmt)
         out["written"][fmt] = export([fit], out[fmt], fmt=fmt)
-    from naraehon_fit._scene import load_scene
+    from naraehon_fit.outputs.scene import load_scene
 
     out["scene_file"] = os.path.join(d, "scene.yaml")
     with open(out["scene_file"], "w", encoding="utf-8") as fh:
@@ -172,7 +172,7 @@ def truth_fit_doc(pigment: str = "gunjo-artificial", wavelength_nm=WL) -> dict:
     doc = {
         "converged": True,
         "pigment": t["pigment"] + "-synthetic",
-        "note": "SYNTHETIC: fit.json-shaped fixture holding the truth of naraehon_fit.synth (no fit was run)",
+        "note": "SYNTHETIC: fit.json-shaped fixture holding the truth of naraehon_fit.spectra.synth (no fit was run)",
         "model": {"grain_law": t["grain_law"], "d_ref_um": t["d_ref_um"], "beckmann_normalization": "unit",
                   "eta_model": "scalar"},
         "wavelength_nm": list(map(float, wavelength_nm)),

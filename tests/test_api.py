@@ -18,7 +18,7 @@ import pytest
 
 import naraehon_fit as nf
 from naraehon_fit import synth
-from naraehon_fit._errors import InputError
+from naraehon_fit.errors import InputError
 
 PIGMENT = "gunjo-artificial"
 GRID = {"start": 450.0, "stop": 650.0, "step": 50.0}
@@ -29,7 +29,7 @@ def test_public_names_exist():
                  "fit_pigment", "compare_laws", "load_fit", "predict", "sample_posterior", "PosteriorOptions"):
         assert hasattr(nf, name), name
         assert getattr(nf, name).__doc__, f"{name} has no docstring"
-    from naraehon_fit._options import FitOptions, ModelOptions
+    from naraehon_fit.fit.options import FitOptions, ModelOptions
 
     assert nf.FitOptions is FitOptions and nf.ModelOptions is ModelOptions
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from naraehon_fit import Geometry, read_measurement
-from naraehon_fit._errors import InputError
+from naraehon_fit.errors import InputError
 
 
 def _csv(tmp_path, text, name="x.csv"):

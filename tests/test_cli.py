@@ -12,8 +12,8 @@ import pytest
 import yaml
 
 from naraehon_fit import synth
-from naraehon_fit._cli import main
-from naraehon_fit._model import predict_spectrum
+from naraehon_fit.cli.main import main
+from naraehon_fit.physics.pigment import predict_spectrum
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 GUNJO = REPO / "configs" / "gunjo.yaml"
@@ -117,7 +117,7 @@ def test_fit_failure_exit_1_and_nothing_written(tmp_path):
 
 
 def test_usage_error_exit_2():
-    r = subprocess.run([sys.executable, "-m", "naraehon_fit._cli", "--bogus"], capture_output=True, text=True)
+    r = subprocess.run([sys.executable, "-m", "naraehon_fit.cli.main", "--bogus"], capture_output=True, text=True)
     assert r.returncode == 2
-    r = subprocess.run([sys.executable, "-m", "naraehon_fit._cli", "predict"], capture_output=True, text=True)
+    r = subprocess.run([sys.executable, "-m", "naraehon_fit.cli.main", "predict"], capture_output=True, text=True)
     assert r.returncode == 2

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from naraehon_fit import InputWarning, load_config
-from naraehon_fit._errors import InputError
-from naraehon_fit._options import FitOptions, ModelOptions
+from naraehon_fit.errors import InputError
+from naraehon_fit.fit.options import FitOptions, ModelOptions
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 CONFIGS = REPO / "configs"

@@ -29,10 +29,10 @@ import pytest
 import _export_fixtures as fx
 from naraehon_fit import Geometry, library, synth
 from naraehon_fit import reflectance_factor as _reflectance_factor
-from naraehon_fit._errors import InputError
-from naraehon_fit._export import export, export_main
-from naraehon_fit._library import GrainRequest, build_library
-from naraehon_fit._scene import load_scene
+from naraehon_fit.errors import InputError
+from naraehon_fit.outputs.export import export, export_main
+from naraehon_fit.outputs.library import GrainRequest, build_library
+from naraehon_fit.outputs.scene import load_scene
 
 GUNJO = "gunjo-artificial-synthetic"  # the truth-holding file's name
 REAL = fx.REAL_PIGMENT
@@ -158,7 +158,7 @@ def _colour_pipeline(wl, rf):
 
 @pytest.mark.filterwarnings("ignore:Aligning")
 def test_rgb_reduction_reproduces_the_spectral_rgb(real):
-    from naraehon_fit._colour import linear_srgb_weights
+    from naraehon_fit.outputs.colour import linear_srgb_weights
 
     p = _pig(real["lib"])
     wl = np.asarray(p["wavelength_nm"])
@@ -245,7 +245,7 @@ def test_uncertainties_and_flags_are_carried(real):
 def test_library_schema_on_write_and_read(real, tmp_path):
     import jsonschema
 
-    from naraehon_fit._library import SCHEMA_VERSION
+    from naraehon_fit.outputs.library import SCHEMA_VERSION
 
     schema_file = os.path.join(os.path.dirname(library.__file__), "data", "library.schema.json")
     schema = _load(schema_file)
@@ -290,7 +290,7 @@ def _numbers(s):
 
 
 def test_pbrt_file_encodes_the_render_medium(real):
-    from naraehon_fit._renderers import material_id
+    from naraehon_fit.outputs.renderers import material_id
 
     path = os.path.join(real["pbrt"], "materials.pbrt")
     assert path in real["written"]["pbrt"]
@@ -317,7 +317,7 @@ def test_pbrt_file_encodes_the_render_medium(real):
 
 
 def test_blender_inverts_the_cycles_albedo_map(real):
-    from naraehon_fit._renderers import cycles_base_color, cycles_single_scatter_albedo, material_id
+    from naraehon_fit.outputs.renderers import cycles_base_color, cycles_single_scatter_albedo, material_id
 
     path = os.path.join(real["blender"], "pigments_cycles.py")
     text = open(path, encoding="utf-8").read()
@@ -362,7 +362,7 @@ def _mi_values(el):
 
 
 def test_mitsuba_file_is_well_formed(real):
-    from naraehon_fit._renderers import material_id
+    from naraehon_fit.outputs.renderers import material_id
 
     for key, mode in (("mitsuba", "spectral"), ("scene", "rgb")):
         path = os.path.join(real[key], "materials.xml")
@@ -409,7 +409,7 @@ def test_mitsuba_file_is_well_formed(real):
 
 def test_rho_dt_lut_reads_back(real):
     from benchmarks.rho_dt_reference import rho_dt_reference
-    from naraehon_fit._exr import read_exr
+    from naraehon_fit.outputs.exr import read_exr
 
     # one table: the fit has one eta
     (path,) = [w for w in real["written"]["exr"] if os.path.basename(w).startswith("rho_dt_")]
@@ -449,8 +449,8 @@ def _dipole_numpy(r, sa, ss, eta):
 
 
 def test_profile_reads_back(real):
-    from naraehon_fit._exr import read_exr
-    from naraehon_fit._renderers import material_id
+    from naraehon_fit.outputs.exr import read_exr
+    from naraehon_fit.outputs.renderers import material_id
 
     for key in ("exr", "scene"):
         p = _pig(_load(os.path.join(real[key], "library.json")))
@@ -494,7 +494,7 @@ def _read_png(path):
 def test_swatch_previews_read_back(real):
     import colour
 
-    from naraehon_fit._exr import read_exr
+    from naraehon_fit.outputs.exr import read_exr
 
     # the exr export (the fit's measurement geometry) and the scene's (its own light and view)
     for key, geom in (("exr", Geometry(**real["fit_doc"]["spectra"][0]["geometry"])),

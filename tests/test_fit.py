@@ -1,7 +1,7 @@
 """The least-squares fit (issue 4): recovery of known truth from the synthetic generator, calibrated
 uncertainties, the structured Jacobian against plain forward-mode AD, and failures reported as failures.
 
-The truth is independent of the fitter: :mod:`naraehon_fit.synth` draws spectra from stated parameters through
+The truth is independent of the fitter: :mod:`naraehon_fit.spectra.synth` draws spectra from stated parameters through
 ``predict_spectrum``; the fitter sees only the spectra (and their std)."""
 
 from __future__ import annotations
@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from naraehon_fit import synth
-from naraehon_fit._errors import InputError
-from naraehon_fit._fit import (
+from naraehon_fit.errors import InputError
+from naraehon_fit.fit.core import (
     FitFailed,
     _bspline_basis,
     _residual_function,
@@ -23,7 +23,7 @@ from naraehon_fit._fit import (
     fit_pigment,
     prepare,
 )
-from naraehon_fit._options import FitOptions, ModelOptions
+from naraehon_fit.fit.options import FitOptions, ModelOptions
 
 WL = np.arange(400.0, 701.0, 10.0)
 PIGMENT = "gunjo-artificial"
@@ -147,7 +147,7 @@ def test_wide_illumination_flags_length_scale():
 
     ms, _ = synth.make_series(PIGMENT, noise=False, seed=0)
     wide = [dataclasses.replace(m, geometry=dataclasses.replace(m.geometry, spot_radius_mm=None)) for m in ms[::2]]
-    from naraehon_fit._model import predict_spectrum
+    from naraehon_fit.physics.pigment import predict_spectrum
 
     params = synth.truth_parameters(PIGMENT, wide[0].wavelength_nm)
     wide = [
@@ -188,7 +188,7 @@ def test_fit_grid_inclusive():
 def test_at_bound_flags_follow_the_sigmoid():
     """Parametrisation.at_bound: a parameter's flag is set exactly where its sigmoid is within AT_BOUND_TOL of
     0 or 1 (|u| > logit(1 - tol)), with the sign of the bound; sigma_a and sigma_t follow sigma_s'."""
-    from naraehon_fit._fit import AT_BOUND_TOL
+    from naraehon_fit.fit.core import AT_BOUND_TOL
 
     ms, _ = synth.make_series(PIGMENT, noise=False, seed=0)
     prob = prepare(ms[:3], ModelOptions(grain_law="scattering"), FitOptions(wavelength_nm={"start": 400, "stop": 700, "step": 50}))

@@ -10,9 +10,9 @@ import warnings
 import numpy as np
 import pytest
 
-from naraehon_fit._config import load_config
-from naraehon_fit._fit import FitResult, compare_laws, fit_pigment
-from naraehon_fit._report import delta_e2000
+from naraehon_fit.spectra.config import load_config
+from naraehon_fit.fit.core import FitResult, compare_laws, fit_pigment
+from naraehon_fit.outputs.report import delta_e2000
 
 CONFIG = "configs/malachite_usgs.yaml"
 

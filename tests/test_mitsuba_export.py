@@ -22,7 +22,7 @@ import pytest
 mi = pytest.importorskip("mitsuba")
 
 from naraehon_fit import Geometry, library, reflectance_factor  # noqa: E402
-from naraehon_fit._renderers import material_id  # noqa: E402
+from naraehon_fit.outputs.renderers import material_id  # noqa: E402
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "benchmarks"))
 from mitsuba_slab import render_reflectance_factor, slab_scene_xml  # noqa: E402

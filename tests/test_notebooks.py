@@ -25,7 +25,7 @@ import sys
 import pytest
 
 from conftest import REPO, SHARED
-from naraehon_fit._cli import compilation_cache_dir
+from naraehon_fit.cli.main import compilation_cache_dir
 
 NB_DIR = REPO / "notebooks"
 NAMES = ("01_spectra.ipynb", "02_fit_and_posterior.ipynb", "03_grain_mapping_and_export.ipynb")
@@ -111,8 +111,8 @@ def test_notebook_uses_only_the_public_api(name):
 
 
 def test_the_private_api_check_can_fail():
-    for src in ("from naraehon_fit._report import delta_e2000", "import naraehon_fit._cli", "nf._report.x",
-                "from naraehon_fit import _export", "`naraehon_fit._cli.main`"):
+    for src in ("from naraehon_fit.outputs.report import delta_e2000", "import naraehon_fit.cli.main", "nf._report.x",
+                "from naraehon_fit import _export", "`naraehon_fit.cli.main.main`"):
         assert _PRIVATE.search(src), src
     for src in ("nf.__file__", "from naraehon_fit import synth", "nf.save_fit(result, OUT)", "naraehon_fit.library"):
         assert not _PRIVATE.search(src), src

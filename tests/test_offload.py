@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 
 import naraehon_fit_cli
-from naraehon_fit import _offload
-from naraehon_fit._measurement import _colour_resample, _interpolate
-from naraehon_fit._report import delta_e2000, render_png
+from naraehon_fit.startup import helper as _offload
+from naraehon_fit.spectra.measurement import _colour_resample, _interpolate
+from naraehon_fit.outputs.report import delta_e2000, render_png
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 

@@ -17,8 +17,7 @@ from scipy import integrate
 
 import _mp_reference as ref
 from naraehon_fit import optics
-from naraehon_fit.optics import _dipole
-
+from naraehon_fit.physics import dipole as _dipole
 RTOL = 1e-12
 
 

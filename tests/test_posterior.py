@@ -23,17 +23,17 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from naraehon_fit._errors import InputError
-from naraehon_fit._posterior import (
+from naraehon_fit.errors import InputError
+from naraehon_fit.posterior.sampler import (
     _emcee_backend_class,
     make_log_posterior,
     run_emcee,
     run_nuts,
     summarise,
 )
-from naraehon_fit._posterior_cases import TRUTH_SMALL, small_problem
-from naraehon_fit._posterior_options import PosteriorOptions
-from naraehon_fit._priors import Prior, build_prior
+from naraehon_fit.posterior.cases import TRUTH_SMALL, small_problem
+from naraehon_fit.posterior.options import PosteriorOptions
+from naraehon_fit.posterior.priors import Prior, build_prior
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 
@@ -104,7 +104,7 @@ def test_moves_option_bad_values_are_clear_errors(tmp_path):
     """posterior.moves: unknown kinds, keys and parameters of another kind, non-positive weights and an empty
     list are refused, and a config file's error names the key and its line."""
     from naraehon_fit import load_config
-    from naraehon_fit._posterior_options import MoveOptions
+    from naraehon_fit.posterior.options import MoveOptions
 
     ok = PosteriorOptions.model_validate({"moves": [{"kind": "stretch", "a": 3.0}, {"kind": "de", "weight": 2}]})
     assert [m.kind for m in ok.moves] == ["stretch", "de"] and ok.moves[0].params() == {"a": 3.0}
@@ -144,7 +144,7 @@ def test_move_mixture_samples_a_correlated_gaussian(moves):
     version underestimates it by ~30% here)."""
     import emcee
 
-    from naraehon_fit._posterior import _emcee_moves, _tau
+    from naraehon_fit.posterior.sampler import _emcee_moves, _tau
 
     opts = PosteriorOptions() if moves is None else PosteriorOptions(moves=moves)
     rng = np.random.default_rng(5)
@@ -236,7 +236,7 @@ def test_tau_estimator_matches_emcee_and_ar1():
 
     import emcee
 
-    from naraehon_fit._posterior import _tau
+    from naraehon_fit.posterior.sampler import _tau
 
     rng = np.random.default_rng(2)
     phi = np.array([0.3, 0.8])
@@ -276,7 +276,7 @@ def test_start_is_the_posterior_mode():
     search starts from a point far out (|u| ~ 8) where the prior alone decides."""
     from scipy.optimize import brentq
 
-    from naraehon_fit._posterior import _start_point
+    from naraehon_fit.posterior.sampler import _start_point
 
     lp, mu, sd = gauss_lp(3)
     start, info = _start_point(lp, mu + np.array([8.0, -8.0, 6.0]))
@@ -306,7 +306,7 @@ def test_emcee_converges_to_exact_posterior():
 
 
 def summarise_gauss(lp, chain, opts):
-    from naraehon_fit._posterior import _tau
+    from naraehon_fit.posterior.sampler import _tau
 
     d = int(chain.extra["burn_in"])
     x = chain.samples[d:]
@@ -342,7 +342,7 @@ _KILL_SCRIPT = textwrap.dedent(
     import sys
     sys.path.insert(0, {tests!r})
     from test_posterior import gauss_lp, KILL_OPTS
-    from naraehon_fit._posterior import run_emcee
+    from naraehon_fit.posterior.sampler import run_emcee
     lp, mu, sd = gauss_lp(3)
     run_emcee(lp, mu, KILL_OPTS, chain_path=sys.argv[1], resume=len(sys.argv) > 2,
               progress=lambda m: print(m, flush=True))
@@ -388,7 +388,7 @@ def test_sigkill_then_resume(tmp_path):
     ref = run_emcee(lp, mu, KILL_OPTS)
     a = resumed.samples[500:].reshape(-1, 3)
     b = ref.samples[500:].reshape(-1, 3)
-    from naraehon_fit._posterior import _tau
+    from naraehon_fit.posterior.sampler import _tau
 
     ess = 1500 * 16 / np.max(_tau(ref.samples[500:]))
     for i in range(3):

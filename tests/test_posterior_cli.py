@@ -9,7 +9,7 @@ import sys
 
 import numpy as np
 
-from naraehon_fit._posterior_cases import small_problem
+from naraehon_fit.posterior.cases import small_problem
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 
@@ -20,7 +20,7 @@ def _write_case(tmp: pathlib.Path, max_steps: int) -> pathlib.Path:
     for i, m in enumerate(ms):
         f = tmp / f"grain{i}.csv"
         rows = "\n".join(f"{w:g},{v:.10g},{s:.6g}" for w, v, s in zip(m.wavelength_nm, m.values, m.std))
-        f.write_text("# SYNTHETIC: naraehon_fit._posterior_cases.small_problem(0.05, seed=4)\n"
+        f.write_text("# SYNTHETIC: naraehon_fit.posterior.cases.small_problem(0.05, seed=4)\n"
                      f"wavelength_nm,value,std\n{rows}\n")
         lines.append(f"  - {{file: {f.name}, grain_size_um: {m.grain_size_um:g}}}")
     cfg = tmp / "case.yaml"
@@ -39,7 +39,7 @@ def _write_case(tmp: pathlib.Path, max_steps: int) -> pathlib.Path:
 
 
 def _run(*args):
-    return subprocess.run([sys.executable, "-m", "naraehon_fit._cli", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "naraehon_fit.cli.main", *args], capture_output=True, text=True,
                           cwd=REPO, timeout=600)
 
 

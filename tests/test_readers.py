@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from naraehon_fit import Geometry, InputWarning, Measurement, read_measurement
-from naraehon_fit._errors import InputError
-from naraehon_fit._readers import CountsNoise, read_oceanoptics, reduce_counts, sha256_file
+from naraehon_fit.errors import InputError
+from naraehon_fit.spectra.readers import CountsNoise, read_oceanoptics, reduce_counts, sha256_file
 
 
 def _oceanview(path, wl, counts, scans=10, spectrasuite=False):

@@ -14,8 +14,7 @@ from scipy import integrate
 import _mp_reference as ref
 import naraehon_fit as nf
 from naraehon_fit import optics
-from naraehon_fit.optics import _rho_dt
-
+from naraehon_fit.physics import rho_dt as _rho_dt
 SIGMA_A = np.array([0.0, 0.01, 0.3, 2.0])
 SIGMA_S = np.array([1.0, 2.5, 0.7, 5.0])
 
@@ -166,7 +165,7 @@ def test_rho_dt_is_evaluated_once_per_direction_not_per_wavelength(kind):
     n_wl = 301
     sa = np.linspace(0.0, 2.0, n_wl)
     ss = np.full(n_wl, 1.5)
-    with mock.patch("naraehon_fit._reflectance.rho_dt", counting), mock.patch.object(_rho_dt, "rho_dt", counting):
+    with mock.patch("naraehon_fit.physics.reflectance.rho_dt", counting), mock.patch.object(_rho_dt, "rho_dt", counting):
         out = nf.reflectance_factor(g, sa, ss, 1.5, 0.3)
     assert out.shape == (n_wl,)
     assert 1 <= len(calls) <= 2, calls

@@ -12,8 +12,8 @@ import pytest
 
 from benchmarks.rho_dt_reference import rho_dt_reference
 from naraehon_fit import Geometry, ModelOptions
-from naraehon_fit._errors import InputError
-from naraehon_fit._model import resolve_rho_dt_method
+from naraehon_fit.errors import InputError
+from naraehon_fit.physics.pigment import resolve_rho_dt_method
 from naraehon_fit.optics import fresnel_dielectric, rho_dt, rho_dt_table, rho_dt_table_domain
 
 THETA_MAX = 75.0

@@ -82,7 +82,7 @@ def test_check_result_rejects_nan_parameters():
     determined, is not a clear success."""
     import dataclasses
 
-    from naraehon_fit._fit import Quantity
+    from naraehon_fit.fit.core import Quantity
 
     @dataclasses.dataclass
     class Fake:

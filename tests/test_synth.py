@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from naraehon_fit import Geometry, load_config
-from naraehon_fit._model import PigmentParameters, predict_spectrum
-from naraehon_fit.synth import SERIES, main, make_series
+from naraehon_fit.physics.pigment import PigmentParameters, predict_spectrum
+from naraehon_fit.spectra.synth import SERIES, main, make_series
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 SYNTH = REPO / "data" / "measurements" / "synthetic"

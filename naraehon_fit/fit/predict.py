@@ -1,0 +1,155 @@
+"""A fitted pigment as a forward model: predict the spectrum of any grain size (measured or not), and load a fit
+from its ``fit.json``."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+from typing import Any
+
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float
+
+from naraehon_fit.errors import InputError
+from naraehon_fit.physics.geometry import Geometry
+from naraehon_fit.physics.pigment import PigmentParameters, predict_spectrum
+
+__all__ = ["FittedModel", "load_fit", "predict"]
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class FittedModel:
+    """Fitted physical parameters on the fit grid, and the model options needed to predict.
+
+    ``predict`` evaluates :func:`naraehon_fit.physics.pigment.predict_spectrum`; other wavelengths interpolate log sigma_a
+    and log sigma_s' linearly inside the fit range (no extrapolation: outside is an error).
+    """
+
+    wavelength_nm: np.ndarray
+    sigma_a: np.ndarray
+    sigma_s_prime: np.ndarray
+    eta: np.ndarray
+    m_ref: float
+    beta: float
+    k: float
+    gamma: float
+    d_ref_um: float
+    grain_law: str
+    normalization: str
+    geometry: Geometry
+    eta_cauchy: tuple[float, float] | None = None
+
+    def parameters(self, wavelength_nm: np.ndarray | None = None) -> PigmentParameters:
+        wl = self.wavelength_nm if wavelength_nm is None else np.asarray(wavelength_nm, dtype=np.float64)
+        if wavelength_nm is None:
+            sa, ss = self.sigma_a, self.sigma_s_prime
+        else:
+            if wl.ndim != 1 or wl.size == 0:
+                raise InputError("wavelengths must be a non-empty 1-D list of nm", key="wavelengths")
+            lo, hi = float(self.wavelength_nm[0]), float(self.wavelength_nm[-1])
+            if wl.min() < lo - 1e-9 or wl.max() > hi + 1e-9:
+                raise InputError(
+                    f"wavelengths {wl.min():g}-{wl.max():g} nm extend beyond the fit range {lo:g}-{hi:g} nm "
+                    f"(no extrapolation)",
+                    key="wavelengths",
+                )
+            sa = np.exp(np.interp(wl, self.wavelength_nm, np.log(self.sigma_a)))
+            ss = np.exp(np.interp(wl, self.wavelength_nm, np.log(self.sigma_s_prime)))
+        if self.eta_cauchy is not None:
+            a, b = self.eta_cauchy
+            eta = a + b / (wl * 1e-3) ** 2
+        else:
+            eta = np.asarray(self.eta, dtype=np.float64)
+            if eta.ndim:
+                eta = np.interp(wl, self.wavelength_nm, eta)
+        return PigmentParameters(
+            sigma_a=jnp.asarray(sa),
+            sigma_s_prime=jnp.asarray(ss),
+            eta=jnp.asarray(eta),
+            m_ref=jnp.asarray(self.m_ref),
+            beta=jnp.asarray(self.beta),
+            k=jnp.asarray(self.k),
+            gamma=jnp.asarray(self.gamma),
+            d_ref_um=self.d_ref_um,
+        )
+
+    def predict(
+        self,
+        grain_size_um: float,
+        geometry: Geometry | None = None,
+        wavelength_nm: np.ndarray | None = None,
+    ) -> Float[Array, " n_wl"]:
+        """Reflectance factor of grain size ``grain_size_um`` (µm, > 0) under ``geometry`` (default: the fit's
+        first measurement's) on ``wavelength_nm`` (default: the fit grid)."""
+        d = float(grain_size_um)
+        if not (math.isfinite(d) and d > 0):
+            raise InputError(f"grain size {grain_size_um} µm: valid range is (0, inf)", key="grain_size_um")
+        geom = self.geometry if geometry is None else geometry
+        return np.asarray(
+            predict_spectrum(self.parameters(wavelength_nm), geom, d, self.grain_law, self.normalization, "auto")
+        )
+
+    def wavelengths(self, wavelength_nm=None) -> np.ndarray:
+        return self.wavelength_nm if wavelength_nm is None else np.asarray(wavelength_nm, dtype=np.float64)
+
+
+def _value(doc: dict, name: str, path: str) -> Any:
+    try:
+        return doc["parameters"][name]["value"]
+    except (KeyError, TypeError):
+        raise InputError(f"fit.json has no parameters.{name}.value", file=path, key=f"parameters.{name}") from None
+
+
+def load_fit(path: str | os.PathLike) -> FittedModel:
+    """Read a ``fit.json`` written by ``fit-pigment`` into a :class:`FittedModel`."""
+    path = os.fspath(path)
+    try:
+        with open(path, encoding="utf-8") as fh:
+            doc = json.load(fh)
+    except FileNotFoundError:
+        raise InputError("fit file not found", file=path) from None
+    except json.JSONDecodeError as e:
+        raise InputError(f"not valid JSON ({e.msg})", file=path, line=e.lineno) from None
+    if not isinstance(doc, dict) or "model" not in doc or "parameters" not in doc:
+        raise InputError("not a fit-pigment fit.json (no 'model'/'parameters')", file=path)
+    if not doc.get("converged", False):
+        raise InputError("this fit did not converge; it cannot be used to predict", file=path, key="converged")
+    model = doc["model"]
+    wl = np.asarray(doc["wavelength_nm"], dtype=np.float64)
+    cauchy = None
+    if model.get("eta_model") == "cauchy":
+        cauchy = (float(_value(doc, "eta_A", path)), float(_value(doc, "eta_B", path)))
+    try:
+        geometry = Geometry(**doc["spectra"][0]["geometry"])
+    except (KeyError, IndexError, TypeError, ValueError) as e:
+        raise InputError(f"fit.json spectra[0].geometry is missing or invalid ({e})", file=path) from None
+    return FittedModel(
+        wavelength_nm=wl,
+        sigma_a=np.asarray(_value(doc, "sigma_a", path), dtype=np.float64),
+        sigma_s_prime=np.asarray(_value(doc, "sigma_s_prime", path), dtype=np.float64),
+        eta=np.asarray(_value(doc, "eta", path), dtype=np.float64),
+        m_ref=float(_value(doc, "m_ref", path)),
+        beta=float(_value(doc, "beta", path)),
+        k=float(_value(doc, "k", path)) if "k" in doc["parameters"] else 1.0,
+        gamma=float(_value(doc, "gamma", path)) if "gamma" in doc["parameters"] else 0.0,
+        d_ref_um=float(model["d_ref_um"]),
+        grain_law=str(model["grain_law"]),
+        normalization=str(model.get("beckmann_normalization", "unit")),
+        geometry=geometry,
+        eta_cauchy=cauchy,
+    )
+
+
+def predict(
+    fit: str | os.PathLike | FittedModel | Any,
+    grain_size_um: float,
+    geometry: Geometry | None = None,
+    wavelength_nm: np.ndarray | None = None,
+) -> np.ndarray:
+    """Predict the spectrum of a grain size from a fit (a fit.json path, a :class:`FittedModel` or a FitResult)."""
+    if isinstance(fit, (str, os.PathLike)):
+        fit = load_fit(fit)
+    return fit.predict(grain_size_um, geometry, wavelength_nm)

@@ -1,0 +1,122 @@
+"""The pigment model: one parameter set per pigment, a spectrum per grain size (section 4-3 of the paper).
+
+This is the single place where the grain laws are turned into a prediction; the synthetic-data generator and
+the fitter both call :func:`predict_spectrum`, so that what is generated is exactly what is fitted.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+from typing import Literal
+
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array, Float
+
+from naraehon_fit.errors import InputError
+from naraehon_fit.physics.geometry import Geometry
+from naraehon_fit.physics.grains.sizes import darkening_factor, roughness_from_grain
+from naraehon_fit.physics.reflectance import reflectance_factor
+
+__all__ = ["PigmentParameters", "GrainLaw", "predict_spectrum", "resolve_rho_dt_method"]
+
+GrainLaw = Literal["paper", "power", "scattering"]
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True, eq=False)
+class PigmentParameters:
+    """Physical parameters of one pigment, shared by all grains of a series (physical units): a frozen
+    dataclass registered as a JAX pytree (``d_ref_um`` static), so that it passes through jit, vmap and grad.
+    (Not an ``equinox.Module``: importing equinox costs a warm command-line fit ~0.15 s it does not need.)
+
+    Attributes:
+        sigma_a: absorption coefficient on the wavelength grid, mm^-1, shape (n_wl,).
+        sigma_s_prime: reduced scattering coefficient at the reference grain size, mm^-1, shape (n_wl,).
+        eta: relative refractive index (scalar).
+        m_ref: Beckmann roughness at the reference grain size.
+        beta: roughness exponent, m = m_ref (d/d_ref)^beta.
+        k: darkening exponent of the ``paper``/``power`` laws, R_d (d_ref/d)^k (k = 1 for ``paper``).
+        gamma: scattering exponent of the ``scattering`` law, sigma_s'(d) = sigma_s'_ref (d_ref/d)^gamma.
+        d_ref_um: reference grain size, µm (a fixed choice, not fitted).
+    """
+
+    sigma_a: Float[Array, " n_wl"]
+    sigma_s_prime: Float[Array, " n_wl"]
+    eta: Float[Array, ""]
+    m_ref: Float[Array, ""]
+    beta: Float[Array, ""]
+    k: Float[Array, ""]
+    gamma: Float[Array, ""]
+    d_ref_um: float = dataclasses.field(metadata=dict(static=True))
+
+
+def predict_spectrum(
+    params: PigmentParameters,
+    geometry: Geometry,
+    grain_size_um: float,
+    law: GrainLaw = "paper",
+    normalization: Literal["unit", "paper"] = "unit",
+    rho_dt_method: Literal["quadrature", "table", "auto"] = "quadrature",
+) -> Float[Array, " n_wl"]:
+    """Reflectance factor spectrum of a swatch of grain size ``grain_size_um`` (µm) under ``geometry``.
+
+    * ``paper``: subsurface term times (d_ref/d)^1 (the paper's R_d / sigma_p);
+    * ``power``: subsurface term times (d_ref/d)^k;
+    * ``scattering``: sigma_s'(d) = sigma_s'_ref (d_ref/d)^gamma, no darkening factor.
+
+    The roughness follows m = m_ref (d/d_ref)^beta under every law. ``rho_dt_method`` chooses how rho_dt is
+    evaluated (:func:`naraehon_fit.optics.rho_dt`); :func:`resolve_rho_dt_method` picks it for a fit.
+    """
+    d = jnp.asarray(grain_size_um)
+    m = roughness_from_grain(d, params.m_ref, params.d_ref_um, params.beta)
+    if law == "paper":
+        dark = darkening_factor(d, params.d_ref_um, 1.0)
+        s = params.sigma_s_prime
+    elif law == "power":
+        dark = darkening_factor(d, params.d_ref_um, params.k)
+        s = params.sigma_s_prime
+    elif law == "scattering":
+        dark = 1.0
+        s = params.sigma_s_prime * darkening_factor(d, params.d_ref_um, params.gamma)
+    else:
+        raise ValueError(f"grain law {law!r}: valid values are 'paper', 'power' and 'scattering'")
+    return reflectance_factor(
+        geometry, params.sigma_a, s, params.eta, m, normalization, darkening=dark, rho_dt_method=rho_dt_method
+    )
+
+
+def resolve_rho_dt_method(
+    option: Literal["auto", "table", "quadrature"],
+    geometries: Sequence[Geometry],
+    eta_interval: tuple[float, float],
+) -> Literal["table", "quadrature"]:
+    """The rho_dt evaluation for a fit over ``geometries`` with eta confined to ``eta_interval``.
+
+    ``auto`` takes the table (:func:`naraehon_fit.optics.rho_dt_table`) when every direction whose rho_dt is
+    needed (incidence, and view for bidirectional geometries) and the whole eta interval lie inside its domain,
+    else the quadrature; ``table`` demands it and raises :class:`InputError` naming what lies outside."""
+    from naraehon_fit.physics.rho_dt_table import in_table_domain, table_domain
+
+    if option == "quadrature":
+        return "quadrature"
+    outside = []
+    for g in geometries:
+        angles = [g.incidence_deg] + ([g.view_deg] if g.kind == "bidirectional" else [])
+        for a in angles:
+            if not in_table_domain(math.cos(math.radians(a)), *eta_interval):
+                outside.append(f"{a} deg")
+    if not outside:
+        return "table"
+    if option == "table":
+        d = table_domain()
+        theta_max = math.degrees(math.acos(d["cos_theta"][0]))
+        raise InputError(
+            f"model.rho_dt: table needs every angle <= {theta_max:.0f} deg and eta bounds within "
+            f"[{d['eta'][0]}, {d['eta'][1]}]; outside: {', '.join(sorted(set(outside)))} with eta in "
+            f"{list(eta_interval)} (use rho_dt: auto or quadrature)",
+            key="model.rho_dt",
+        )
+    return "quadrature"

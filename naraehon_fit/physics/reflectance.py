@@ -1,0 +1,95 @@
+"""The measurement prediction: reflectance factor of a pigment layer for a Geometry (Eqs. 2--8)."""
+
+from __future__ import annotations
+
+import math
+
+import jax.numpy as jnp
+from jaxtyping import Array, ArrayLike, Float
+
+from naraehon_fit.physics.geometry import Geometry
+from naraehon_fit.optics import dipole_disk, dipole_total, rho_dt, rho_dt_hemispherical_average, torrance_sparrow
+from naraehon_fit.physics.microfacet import Normalization
+from naraehon_fit.physics.rho_dt import Method
+
+__all__ = ["reflectance_factor", "reflectance_components"]
+
+
+def reflectance_components(
+    geometry: Geometry,
+    sigma_a: ArrayLike,
+    sigma_s_prime: ArrayLike,
+    eta: ArrayLike,
+    roughness: ArrayLike,
+    normalization: Normalization = "unit",
+    *,
+    rho_dt_method: Method = "quadrature",
+) -> tuple[Float[Array, "..."], Float[Array, "..."]]:
+    r"""Specular and subsurface parts of the reflectance factor (each relative to a perfect Lambertian reflector).
+
+    Bidirectional (a goniophotometer with a white-standard reference):
+
+    * specular: :math:`\pi f_r(\omega_i, \omega_o)`, Eq. (5);
+    * subsurface: Eq. (2) integrated over the illuminated disk of radius a centred on the viewed point,
+      :math:`\rho_{dt}(\omega_i)\,\rho_{dt}(\omega_o)\int_0^a R_d(r)\,2\pi r\,dr` (closed form; the dipole's
+      total when ``spot_radius_mm`` is None).
+
+    Hemispherical (directional--hemispherical, specular included): the specular part is the boundary's albedo
+    :math:`1 - \rho_{dt}(\omega_i)` (Eq. 3), the subsurface part
+    :math:`\rho_{dt}(\omega_i)\,R\,\cdot 2\int_0^1\rho_{dt}(\mu)\mu\,d\mu`.
+
+    Terms that do not depend on wavelength (rho_dt for scalar eta and m) are evaluated once and broadcast.
+
+    Args:
+        geometry: the measurement geometry.
+        sigma_a, sigma_s_prime: absorption and reduced scattering coefficients, mm^-1 (arrays over wavelength).
+        eta: relative refractive index (scalar, or per wavelength).
+        roughness: Beckmann m of the boundary.
+        normalization: of the Beckmann distribution.
+        rho_dt_method: how rho_dt of the incident and viewing directions is evaluated (:func:`~.optics.rho_dt`:
+            ``quadrature``, ``table`` or ``auto``); the hemispherical average always uses the quadrature.
+    """
+    if not isinstance(geometry, Geometry):
+        raise TypeError(f"geometry must be a naraehon_fit.Geometry, got {type(geometry).__name__}")
+    wi, wo = geometry.directions()
+    cos_i = math.cos(math.radians(geometry.incidence_deg))
+    if geometry.wide:
+        diffuse = dipole_total(sigma_a, sigma_s_prime, eta)
+    else:
+        diffuse = dipole_disk(geometry.spot_radius_mm, sigma_a, sigma_s_prime, eta)
+    t_i = rho_dt(cos_i, roughness, eta, normalization, method=rho_dt_method)
+    if geometry.kind == "bidirectional":
+        cos_o = math.cos(math.radians(geometry.view_deg))
+        t_o = rho_dt(cos_o, roughness, eta, normalization, method=rho_dt_method)
+        dtype = jnp.result_type(jnp.asarray(roughness), jnp.asarray(eta), float)
+        specular = math.pi * torrance_sparrow(
+            jnp.asarray(wi, dtype), jnp.asarray(wo, dtype), roughness, eta, normalization
+        )
+        subsurface = t_i * t_o * diffuse
+    else:
+        specular = 1.0 - t_i
+        subsurface = t_i * rho_dt_hemispherical_average(roughness, eta, normalization) * diffuse
+    return jnp.broadcast_arrays(specular, subsurface)
+
+
+def reflectance_factor(
+    geometry: Geometry,
+    sigma_a: ArrayLike,
+    sigma_s_prime: ArrayLike,
+    eta: ArrayLike,
+    roughness: ArrayLike,
+    normalization: Normalization = "unit",
+    *,
+    darkening: ArrayLike = 1.0,
+    rho_dt_method: Method = "quadrature",
+) -> Float[Array, "..."]:
+    r"""Reflectance factor (pi x BRDF, or directional--hemispherical reflectance) of the pigment layer.
+
+    The sum of :func:`reflectance_components`, the subsurface part multiplied by ``darkening``, the grain law's
+    :math:`(d_{ref}/d)^k` (section 4-3; 1 for no grain law). Broadcasts over wavelength arrays of sigma_a and
+    sigma_s'. Dimensionless. ``rho_dt_method`` as in :func:`reflectance_components`.
+    """
+    specular, subsurface = reflectance_components(
+        geometry, sigma_a, sigma_s_prime, eta, roughness, normalization, rho_dt_method=rho_dt_method
+    )
+    return specular + darkening * subsurface

@@ -1,0 +1,371 @@
+"""The configuration file of a pigment fit: YAML (``yaml.safe_load``) validated by a pydantic schema.
+
+Unknown keys are errors whose message gives the key path (``measurements[2].colum``) and the YAML line.
+Paths are relative to the config file: ``data_root`` to the config's folder, measurement files (and their
+dark, white and white-reflectance files) to the data root. The data root is, in order of precedence, the
+``data_root`` argument (the command line's ``--data-root``), the environment variable ``NARAEHON_DATA``, the
+config's ``data_root``, the config's folder. ``output`` is relative to the config's folder.
+
+A ``defaults:`` section holds any measurement key (format, dark, white, geometry, noise...) shared by all
+measurements; a key given in a measurement wins.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import pathlib
+from typing import Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator
+
+from naraehon_fit.errors import InputError
+from naraehon_fit.physics.geometry import Geometry
+from naraehon_fit.spectra.measurement import Measurement
+from naraehon_fit.fit.options import FitOptions, ModelOptions
+from naraehon_fit.posterior.options import PosteriorOptions
+
+__all__ = ["Config", "MeasurementEntry", "GeometrySpec", "NoiseSpec", "load_config", "ENV_DATA_ROOT"]
+
+ENV_DATA_ROOT = "NARAEHON_DATA"
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class GeometrySpec(_Strict):
+    """Geometry as written in a config (degrees, mm); see :class:`naraehon_fit.Geometry`."""
+
+    incidence_deg: float = Field(ge=0.0, lt=90.0)
+    view_deg: float = Field(0.0, ge=0.0, lt=90.0)
+    azimuth_deg: float = Field(180.0, ge=-360.0, le=360.0)
+    spot_radius_mm: float | None = Field(None, gt=0.0)
+    kind: Literal["bidirectional", "hemispherical"] = "bidirectional"
+
+    def to_geometry(self) -> Geometry:
+        return Geometry(**self.model_dump())
+
+
+class NoiseSpec(_Strict):
+    """Counts noise model of the spectrometer (see :class:`naraehon_fit.spectra.readers.CountsNoise`)."""
+
+    gain_e_per_count: float = Field(gt=0.0)
+    read_noise_counts: float = Field(ge=0.0)
+    bias_counts: float = 0.0
+
+
+_FORMAT = Literal["csv", "tsv", "oceanview", "spectrasuite", "json"]
+
+
+class _EntryFields(_Strict):
+    file: str | None = None
+    format: _FORMAT | None = None
+    column: str | None = None
+    wavelength_column: str | None = None
+    std_column: str | None = None
+    unit: Literal["fraction", "percent"] | None = None
+    wavelength_unit: Literal["nm", "um", "angstrom"] | None = None
+    wavelength_overlap: Literal["error", "drop"] | None = None
+    dark: str | None = None
+    white: str | None = None
+    white_reflectance: float | str | None = None
+    white_reflectance_column: str | None = None
+    noise: NoiseSpec | None = None
+    geometry: GeometrySpec | None = None
+    sample: dict[str, Any] | None = None
+
+
+class MeasurementDefaults(_EntryFields):
+    """Keys shared by every measurement of the config."""
+
+
+class MeasurementEntry(_EntryFields):
+    """One measured file of the series."""
+
+    label: str | None = None
+    grain: int | None = Field(None, ge=1, le=20)
+    grain_size_um: float | None = Field(None, gt=0.0)
+    grain_size_note: str | None = None
+    hold_out: bool = False
+
+    @field_validator("file")
+    @classmethod
+    def _nonempty(cls, v: str | None) -> str | None:
+        if v is not None and not v.strip():
+            raise ValueError("file must not be empty")
+        return v
+
+
+class Config(_Strict):
+    """A pigment's fit: what was measured, the model's options and the fit's."""
+
+    pigment: str
+    description: str | None = None
+    data_root: str | None = None
+    defaults: MeasurementDefaults = MeasurementDefaults()
+    measurements: list[MeasurementEntry] = Field(min_length=1)
+    model: ModelOptions = ModelOptions()
+    fit: FitOptions = FitOptions()
+    posterior: PosteriorOptions = PosteriorOptions()
+    output: str | None = None
+
+    _path: pathlib.Path | None = PrivateAttr(None)
+    _sha256: str | None = PrivateAttr(None)
+    _root: pathlib.Path | None = PrivateAttr(None)
+    _lines: dict = PrivateAttr(default_factory=dict)
+
+    # ---------------------------------------------------------------------------------------------------------
+    @property
+    def path(self) -> pathlib.Path | None:
+        """The config file (resolved), None for a config built in memory."""
+        return self._path
+
+    @property
+    def sha256(self) -> str | None:
+        """sha256 of the config file's bytes."""
+        return self._sha256
+
+    @property
+    def base_dir(self) -> pathlib.Path:
+        return self._path.parent if self._path is not None else pathlib.Path.cwd()
+
+    @property
+    def data_root_dir(self) -> pathlib.Path:
+        """The folder measurement files are relative to (see the module docstring for precedence)."""
+        if self._root is not None:
+            return self._root
+        if self.data_root is not None:
+            return (self.base_dir / self.data_root).resolve()
+        return self.base_dir
+
+    @property
+    def output_dir(self) -> pathlib.Path:
+        """Where the fit writes its results (``output``, relative to the config's folder; default out/<pigment>)."""
+        out = self.output if self.output is not None else f"out/{self.pigment}"
+        return (self.base_dir / out).resolve()
+
+    def fit_wavelengths_nm(self) -> np.ndarray:
+        """The fit grid, nm: start to stop inclusive in steps of step (colour's SpectralShape semantics)."""
+        g = self.fit.wavelength_nm
+        n = int(np.floor((g.stop - g.start) / g.step + 1e-9)) + 1
+        return g.start + g.step * np.arange(n)
+
+    def fit_range_nm(self) -> tuple[float, float]:
+        wl = self.fit_wavelengths_nm()
+        return float(wl[0]), float(wl[-1])
+
+    def resolve(self, p: str) -> pathlib.Path:
+        q = pathlib.Path(os.path.expanduser(p))
+        return q if q.is_absolute() else self.data_root_dir / q
+
+    def _where(self, *loc) -> dict:
+        key = _loc_str(loc)
+        return {"file": str(self._path) if self._path else None, "line": self._lines.get(tuple(loc)), "key": key}
+
+    def entry(self, i: int) -> dict[str, Any]:
+        """Measurement ``i``'s keys with the defaults filled in."""
+        e = self.measurements[i]
+        out = {k: getattr(self.defaults, k) for k in _EntryFields.model_fields}
+        for k in e.model_fields_set:
+            out[k] = getattr(e, k)
+        for k in MeasurementEntry.model_fields:
+            if k not in out:
+                out[k] = getattr(e, k)
+        return out
+
+    def load_measurements(self, *, resample: bool = False, include_held_out: bool = True) -> list[Measurement]:
+        """Read every measurement with its geometry, grain and grain size (Table 1 where not given).
+
+        ``resample=True`` puts each on the fit grid (linear interpolation, never extrapolating). Held-out
+        measurements (``hold_out: true``, for checking a prediction) are left out unless ``include_held_out``."""
+        from naraehon_fit.physics.grains.sizes import grain_size_table
+        from naraehon_fit.spectra.readers import CountsNoise, read_measurement
+
+        fr = self.fit_range_nm()
+        out = []
+        for i, _ in enumerate(self.measurements):
+            e = self.entry(i)
+            if e["hold_out"] and not include_held_out:
+                continue
+            if e["file"] is None:
+                raise InputError("no file: give file here or under defaults", **self._where("measurements", i))
+            is_json = e["format"] == "json" or (e["format"] is None and str(e["file"]).lower().endswith(".json"))
+            if e["geometry"] is None and not is_json:
+                raise InputError(
+                    "no geometry: give geometry (incidence_deg, view_deg, azimuth_deg, spot_radius_mm, kind) "
+                    "here or under defaults",
+                    **self._where("measurements", i),
+                )
+            size = e["grain_size_um"]
+            if size is None:
+                if e["grain"] is None:
+                    raise InputError(
+                        "give grain (a Table 1 grain number) or grain_size_um (µm)", **self._where("measurements", i)
+                    )
+                table = grain_size_table()
+                if e["grain"] not in table:
+                    known = ", ".join(f"#{g}" for g in sorted(table))
+                    raise InputError(
+                        f"grain #{e['grain']} has no mean size in Table 1 (known: {known}); give grain_size_um "
+                        f"(µm) for measurement {i} ({e['file']})",
+                        **self._where("measurements", i, "grain"),
+                    )
+                size = table[e["grain"]]
+            sample = {"pigment": self.pigment, **(e["sample"] or {})}
+            if e["label"]:
+                sample["label"] = e["label"]
+            if e["grain_size_note"]:
+                sample["grain_size_note"] = e["grain_size_note"]
+            sample["hold_out"] = bool(e["hold_out"])
+            sample["config_index"] = i
+            wr = e["white_reflectance"]
+            if isinstance(wr, str):
+                wr = str(self.resolve(wr))
+            try:
+                m = read_measurement(
+                    self.resolve(e["file"]),
+                    e["format"],
+                    column=e["column"],
+                    wavelength_column=e["wavelength_column"],
+                    std_column=e["std_column"],
+                    unit=e["unit"],
+                    wavelength_unit=e["wavelength_unit"],
+                    wavelength_overlap=e["wavelength_overlap"] or "error",
+                    dark=None if e["dark"] is None else self.resolve(e["dark"]),
+                    white=None if e["white"] is None else self.resolve(e["white"]),
+                    white_reflectance=wr,
+                    white_reflectance_column=e["white_reflectance_column"],
+                    noise=None if e["noise"] is None else CountsNoise(**e["noise"].model_dump()),
+                    geometry=None if e["geometry"] is None else e["geometry"].to_geometry(),
+                    grain=e["grain"],
+                    grain_size_um=float(size),
+                    sample=sample,
+                    fit_range_nm=fr,
+                )
+            except InputError as err:
+                new = InputError(f"{err} [measurement {i} of config {self._path}]")
+                new.file, new.line, new.key = err.file, err.line, err.key
+                raise new from None
+            if resample:
+                m = m.resample(self.fit_wavelengths_nm())
+            out.append(m)
+        return out
+
+
+def _loc_str(loc) -> str:
+    s = ""
+    for part in loc:
+        if isinstance(part, int):
+            s += f"[{part}]"
+        else:
+            s += ("." if s else "") + str(part)
+    return s
+
+
+def _node_lines(node, prefix=()) -> dict:
+    """Map key paths (tuples) of a composed YAML node tree to 1-based line numbers."""
+    import yaml
+
+    out = {prefix: node.start_mark.line + 1}
+    if isinstance(node, yaml.MappingNode):
+        for k, v in node.value:
+            key = k.value
+            out[prefix + (key,)] = k.start_mark.line + 1
+            for kk, ll in _node_lines(v, prefix + (key,)).items():
+                if kk != prefix + (key,):
+                    out[kk] = ll
+    elif isinstance(node, yaml.SequenceNode):
+        for i, v in enumerate(node.value):
+            out.update(_node_lines(v, prefix + (i,)))
+    return out
+
+
+def load_config(path: str | os.PathLike, data_root: str | os.PathLike | None = None) -> Config:
+    """Read and validate a config file. Problems are :class:`InputError` naming the file, line and key path.
+
+    ``data_root`` (the command line's ``--data-root``) overrides ``NARAEHON_DATA``, which overrides the config's
+    ``data_root``."""
+    import yaml
+
+    p = pathlib.Path(path)
+    if not p.is_file():
+        raise InputError("config file not found" if not p.exists() else "config path is not a file", file=str(path))
+    raw = p.read_bytes()
+    text = raw.decode("utf-8-sig", errors="replace")
+    if not text.strip():
+        raise InputError("config file is empty", file=str(path))
+    try:
+        data = yaml.safe_load(text)
+        node = yaml.compose(text, Loader=yaml.SafeLoader)
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        raise InputError(
+            f"invalid YAML: {getattr(e, 'problem', None) or e}", file=str(path), line=None if mark is None else mark.line + 1
+        ) from None
+    if not isinstance(data, dict):
+        raise InputError("a config must be a YAML mapping (key: value)", file=str(path))
+    lines = _node_lines(node) if node is not None else {}
+    try:
+        cfg = Config.model_validate(data)
+    except ValidationError as e:
+        errors = sorted(e.errors(), key=lambda x: x["type"] != "extra_forbidden")  # unknown keys first
+        err = errors[0]
+        loc = tuple(err["loc"])
+        key = _loc_str(loc)
+        line = None
+        for n in range(len(loc), 0, -1):
+            if loc[:n] in lines:
+                line = lines[loc[:n]]
+                break
+        if err["type"] == "extra_forbidden":
+            parent = loc[:-1]
+            valid = _valid_keys(parent)
+            msg = "unknown key" + (f"; valid keys here are {', '.join(valid)}" if valid else "")
+        else:
+            msg = err["msg"]
+            if "input" in err and err["type"] != "missing":
+                msg += f" (got {err['input']!r})"
+        more = len(e.errors()) - 1
+        if more:
+            msg += f" (and {more} more problem{'s' if more > 1 else ''})"
+        raise InputError(msg, file=str(path), line=line, key=key) from None
+    cfg._path = p.resolve()
+    cfg._sha256 = hashlib.sha256(raw).hexdigest()
+    cfg._lines = lines
+    root = data_root if data_root is not None else os.environ.get(ENV_DATA_ROOT) or None
+    if root is not None:
+        cfg._root = pathlib.Path(root).expanduser().resolve()
+        if not cfg._root.is_dir():
+            src = "--data-root" if data_root is not None else ENV_DATA_ROOT
+            raise InputError(f"data root {cfg._root} (from {src}) is not a folder", file=str(path))
+    return cfg
+
+
+def _valid_keys(parent: tuple) -> list[str]:
+    """The keys a mapping at ``parent`` accepts (for the unknown-key message)."""
+    model: Any = Config
+    for part in parent:
+        if isinstance(part, int):
+            continue
+        field = model.model_fields.get(part)
+        if field is None:
+            return []
+        ann = field.annotation
+        model = _model_of(ann)
+        if model is None:
+            return []
+    return sorted(model.model_fields)
+
+
+def _model_of(ann):
+    import typing
+
+    if isinstance(ann, type) and issubclass(ann, BaseModel):
+        return ann
+    for a in typing.get_args(ann):
+        m = _model_of(a)
+        if m is not None:
+            return m
+    return None

@@ -1,0 +1,138 @@
+"""A cache of traced-and-lowered programs (``jax.export``), one step before JAX's persistent compilation cache.
+
+JAX's persistent compilation cache saves the XLA compile of a program, but every new process still traces the
+Python function and lowers it to StableHLO before it can look the compiled program up. For the fit that
+tracing is most of a warm run (the solver loops of optimistix around the model: seconds, against tens of
+milliseconds for the solve itself). This module serialises the lowered program with :mod:`jax.export` and, in a
+later process, calls the deserialised program instead: no tracing, and the XLA compile it then asks for is the
+one the persistent cache holds.
+
+The cache is used only where JAX's persistent compilation cache is configured (``jax_compilation_cache_dir``:
+the command line turns it on, see ``_cli.compilation_cache_dir``); its files go to a ``naraehon_fit_programs``
+folder inside that directory. A program is keyed by everything that goes into it: the caller's description of
+the problem (its static structure and constants), the shapes and dtypes of the arguments, the source of this
+package and its data tables, the versions of jax, jaxlib, optimistix, equinox and lineax, the x64 flag and the
+backend. A change to any of them is a new key; a file that cannot be read back is ignored and replaced.
+Files are written atomically (temporary file, then rename); beyond ``MAX_PROGRAMS`` files the least recently
+used are removed.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import importlib.metadata
+import pathlib
+from collections.abc import Callable, Iterable
+
+import jax
+
+from naraehon_fit.spectra.measurement import write_bytes_atomic
+
+_PACKAGE = pathlib.Path(__file__).resolve().parent
+_DEPENDENCIES = ("jax", "jaxlib", "optimistix", "equinox", "lineax")
+SUBDIR = "naraehon_fit_programs"
+MAX_PROGRAMS = 64  # the most recently used programs kept (each ~0.5 MB for the gunjo fit)
+
+
+def program_cache_dir() -> pathlib.Path | None:
+    """The folder of cached programs, or None where JAX's persistent compilation cache is off."""
+    d = jax.config.jax_compilation_cache_dir
+    if not d:
+        return None
+    return pathlib.Path(d) / SUBDIR
+
+
+@functools.lru_cache(maxsize=1)
+def _environment_digest() -> str:
+    """sha256 of the package source, its data files, the dependency versions and the numeric configuration."""
+    h = hashlib.sha256()
+    for p in sorted(_PACKAGE.rglob("*.py")):
+        h.update(str(p.relative_to(_PACKAGE)).encode())
+        h.update(p.read_bytes())
+    for p in sorted((_PACKAGE / "data").glob("*")):
+        st = p.stat()
+        h.update(f"{p.name}:{st.st_size}:{st.st_mtime_ns}".encode())
+    for name in _DEPENDENCIES:
+        try:
+            version = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:  # pragma: no cover - all are dependencies
+            version = "?"
+        h.update(f"{name}={version}".encode())
+    h.update(f"x64={jax.config.jax_enable_x64};backend={jax.default_backend()}".encode())
+    return h.hexdigest()
+
+
+def program_key(parts: Iterable[bytes | str], args) -> str:
+    """The cache key of a program: the caller's parts, the arguments' shapes and dtypes and the environment."""
+    h = hashlib.sha256(_environment_digest().encode())
+    for part in parts:
+        h.update(part if isinstance(part, bytes) else part.encode())
+        h.update(b"\0")
+    for a in jax.tree_util.tree_leaves(args):
+        h.update(f"{getattr(a, 'shape', ())}:{getattr(a, 'dtype', type(a))}".encode())
+    return h.hexdigest()
+
+
+def _touch(path: pathlib.Path) -> None:
+    try:
+        path.touch()
+    except OSError:  # pragma: no cover - a read-only cache
+        pass
+
+
+def _prune(where: pathlib.Path, keep: int = MAX_PROGRAMS) -> None:
+    """Remove all but the ``keep`` most recently used programs."""
+    try:
+        files = sorted(where.glob("*.jaxexport"), key=lambda p: p.stat().st_mtime_ns, reverse=True)
+        for p in files[keep:]:
+            p.unlink(missing_ok=True)
+    except OSError:  # pragma: no cover - a concurrent prune, or a read-only cache
+        pass
+
+
+def call_cached(
+    make: Callable[[], Callable],
+    parts: Iterable[bytes | str],
+    *args,
+    stats: dict | None = None,
+):
+    """``make()(*args)``, through the program cache where it is on.
+
+    Args:
+        make: builds the jitted function (only called when the program has to be traced).
+        parts: what identifies the program besides its arguments' shapes: every static choice and every
+            constant the function closes over (the caller's responsibility; see the module docstring).
+        *args: the arrays to call it with.
+        stats: optional dict; receives ``program_cache`` = ``"hit"``, ``"stored"`` or ``"off"``.
+
+    Returns:
+        The function's outputs.
+    """
+    from jax import export
+
+    where = program_cache_dir()
+    info = stats if stats is not None else {}
+    if where is None:
+        info["program_cache"] = "off"
+        return make()(*args)
+    path = where / f"{program_key(parts, args)}.jaxexport"
+    if path.exists():
+        try:
+            exported = export.deserialize(bytearray(path.read_bytes()))
+            out = jax.jit(exported.call)(*args)
+            info["program_cache"] = "hit"
+            _touch(path)
+            return out
+        except Exception:  # a truncated or incompatible file: trace again and replace it
+            path.unlink(missing_ok=True)
+    # The program is only ever read back by this installation (the key holds every version), so the custom
+    # calls' cross-version compatibility that jax.export checks for does not matter here.
+    exported = export.export(make(), disabled_checks=[export.DisabledSafetyCheck.custom_call("ALL")])(*args)
+    try:
+        write_bytes_atomic(path, bytes(exported.serialize()))
+        info["program_cache"] = "stored"
+        _prune(where)
+    except (OSError, ImportError) as e:  # pragma: no cover - a read-only cache must not stop a fit
+        info["program_cache"] = f"not stored ({type(e).__name__}: {e})"
+    return jax.jit(exported.call)(*args)
