@@ -49,7 +49,7 @@ GEOMETRY = nf.Geometry(45.0, 0.0, 180.0, 0.5)
 
 def inputs(n_spectra: int, n_wl: int, dtype):
     """sigma_a, sigma_s' (n_spectra, n_wl), m (n_spectra,), eta () from the synthetic truth."""
-    from naraehon_fit.physics.grains.sizes import roughness_from_grain
+    from naraehon_fit.physics.grains import roughness_from_grain
     from naraehon_fit.spectra.synth import TRUTH, sigma_a_truth, sigma_s_truth
 
     t = TRUTH["gunjo-artificial"]

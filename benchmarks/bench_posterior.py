@@ -66,7 +66,7 @@ def _problem(smoke: bool):
         problem, theta, _ = small_problem(0.05)
         lp = make_log_posterior(problem, build_prior(problem.param, opts.priors))
         return lp, theta, "small SYNTHETIC problem (4 wavelengths, 3 grains, 8 parameters)", None
-    from naraehon_fit.spectra.config import load_config
+    from naraehon_fit.config import load_config
     from naraehon_fit.fit.core import fit_pigment
 
     cfg = load_config(REPO / "configs" / "gunjo.yaml")

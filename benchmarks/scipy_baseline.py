@@ -227,7 +227,7 @@ def _total(sigma_a, sigma_s, eta):
 def _problem(smoke: bool):
     import warnings
 
-    from naraehon_fit.spectra.config import load_config
+    from naraehon_fit.config import load_config
     from naraehon_fit.fit.core import prepare
 
     cfg = load_config("configs/gunjo.yaml")

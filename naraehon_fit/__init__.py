@@ -14,7 +14,7 @@ if _os.environ.get("NARAEHON_FIT_X64", "1") != "0":
 
 from naraehon_fit import optics as optics
 from naraehon_fit.physics.geometry import Geometry as Geometry
-from naraehon_fit.physics.grains.sizes import (
+from naraehon_fit.physics.grains import (
     darkening_factor as darkening_factor,
     grain_size_table as grain_size_table,
     grain_size_um as grain_size_um,
@@ -22,7 +22,7 @@ from naraehon_fit.physics.grains.sizes import (
 )
 from naraehon_fit.spectra.measurement import Measurement as Measurement, Provenance as Provenance
 from naraehon_fit.spectra.readers import InputWarning as InputWarning, read_measurement as read_measurement
-from naraehon_fit.spectra.config import Config as Config, load_config as load_config
+from naraehon_fit.config import Config as Config, load_config as load_config
 from naraehon_fit.posterior.sampler import PosteriorResult as PosteriorResult, sample_posterior as sample_posterior
 from naraehon_fit.posterior.options import PosteriorOptions as PosteriorOptions
 from naraehon_fit.physics.reflectance import reflectance_components as reflectance_components, reflectance_factor as reflectance_factor

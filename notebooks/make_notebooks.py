@@ -40,7 +40,7 @@ def _cells_01():
 
 What the measurements say before any fit. Two data sets:
 
-* the **synthetic** example set in `data/measurements/synthetic/` (made by `naraehon_fit.spectra.synth` with the model
+* the **synthetic** example set in `data/measurements/synthetic/` (made by `naraehon_fit.synth` with the model
   itself, from the truth in `truth.json`; raw Ocean Optics counts with noise, reduced with their dark and white
   references — *not measurements*);
 * the **real** USGS Spectral Library 7 malachite HS254 grain-size series (four sieve fractions, absolute

@@ -36,7 +36,7 @@ def real_export(tmp_path_factory) -> dict:
     """A real (small) fit of SYNTHETIC spectra written as fit-pigment writes it, exported in every format and
     from a scene (tests/_export_fixtures.py: run_real_export); shared by the export tests, and computed once per
     run also under xdist (the workers share pytest's base temporary folder)."""
-    import _export_fixtures
+    from tests.outputs import _export_fixtures
 
     if os.environ.get("PYTEST_XDIST_WORKER"):
         return _export_fixtures.shared_real_export(tmp_path_factory.getbasetemp().parent)

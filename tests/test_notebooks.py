@@ -24,7 +24,7 @@ import sys
 
 import pytest
 
-from conftest import REPO, SHARED
+from tests.conftest import REPO, SHARED
 from naraehon_fit.cli.main import compilation_cache_dir
 
 NB_DIR = REPO / "notebooks"
@@ -99,8 +99,13 @@ def test_notebook_matches_its_generator(name):
 
 
 # a private module or name of the package: naraehon_fit._x / nf._x / `from naraehon_fit import _x` (dunders such as
-# nf.__file__ are fine)
-_PRIVATE = re.compile(r"naraehon_fit\._[A-Za-z]|\bnf\._[A-Za-z]|from\s+naraehon_fit\S*\s+import\s+\(?\s*_[A-Za-z]")
+# nf.__file__ are fine), or an internal module of a subpackage (naraehon_fit.outputs.report, nf.fit.core: the
+# public API is what the package and its public modules optics, library and synth export)
+_INTERNAL = r"(?:physics|spectra|fit|posterior|outputs|startup|cli)\.[A-Za-z]"
+_PRIVATE = re.compile(
+    r"naraehon_fit\._[A-Za-z]|\bnf\._[A-Za-z]|from\s+naraehon_fit\S*\s+import\s+\(?\s*_[A-Za-z]"
+    rf"|naraehon_fit\.{_INTERNAL}|\bnf\.{_INTERNAL}"
+)
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -111,8 +116,10 @@ def test_notebook_uses_only_the_public_api(name):
 
 
 def test_the_private_api_check_can_fail():
-    for src in ("from naraehon_fit.outputs.report import delta_e2000", "import naraehon_fit.cli.main", "nf._report.x",
-                "from naraehon_fit import _export", "`naraehon_fit.cli.main.main`"):
+    for src in ("from naraehon_fit._report import delta_e2000", "import naraehon_fit._cli", "nf._report.x",
+                "from naraehon_fit import _export", "`naraehon_fit._cli.main`",
+                "from naraehon_fit.outputs.report import delta_e2000", "import naraehon_fit.cli.main",
+                "nf.fit.core.prepare"):
         assert _PRIVATE.search(src), src
     for src in ("nf.__file__", "from naraehon_fit import synth", "nf.save_fit(result, OUT)", "naraehon_fit.library"):
         assert not _PRIVATE.search(src), src

@@ -218,7 +218,7 @@ def _fit_main(argv: Sequence[str]) -> int:
 
     t0 = time.perf_counter()
     try:
-        from naraehon_fit.spectra.config import load_config
+        from naraehon_fit.config import load_config
 
         cfg = load_config(args.config, data_root=args.data_root)
         fit_opts = cfg.fit

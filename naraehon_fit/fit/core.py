@@ -36,7 +36,7 @@ from jaxtyping import Array, Float
 
 from naraehon_fit.errors import InputError
 from naraehon_fit.physics.geometry import Geometry
-from naraehon_fit.physics.grains.sizes import grain_size_um as _table_size
+from naraehon_fit.physics.grains import grain_size_um as _table_size
 from naraehon_fit.spectra.measurement import Measurement
 from naraehon_fit.physics.pigment import PigmentParameters, predict_spectrum, resolve_rho_dt_method
 from naraehon_fit.fit.options import FitOptions, ModelOptions
@@ -563,7 +563,7 @@ def _start_theta_traced(problem: FitProblem, fit: FitOptions, y):
     its mean over the series into alpha'. sigma_s' starts at 1/d_ref (or ``fit.start_sigma_s_per_mm``).
     Clamping here only places the start inside the domain; the fit itself is unclamped."""
     from naraehon_fit.physics.reflectance import reflectance_components
-    from naraehon_fit.optics import albedo_from_total, dipole_total
+    from naraehon_fit.physics import albedo_from_total, dipole_total
 
     param = problem.param
     m = param.model

@@ -74,7 +74,7 @@ def write_rho_dt_lut(
     import jax
     import jax.numpy as jnp
 
-    from naraehon_fit.optics import rho_dt
+    from naraehon_fit.physics import rho_dt
 
     cos_axis = np.linspace(0.0, 1.0, n_cos)
     m_axis = np.geomspace(m_range[0], m_range[1], n_m)
@@ -97,7 +97,7 @@ def write_profile(path: str, rgb: dict, *, r_max_mm: float | None = None, n_r: i
     """R_d(r) per RGB channel (mm^-2) for a library grain's ``rgb`` block; r in [0, r_max] mm, uniform."""
     import jax.numpy as jnp
 
-    from naraehon_fit.optics import dipole_profile
+    from naraehon_fit.physics import dipole_profile
 
     sa = np.asarray(rgb["sigma_a_mm"], dtype=np.float64)
     ss = np.asarray(rgb["sigma_s_mm"], dtype=np.float64)

@@ -87,7 +87,7 @@ class GrainRequest:
     grain_size_um: float | None = None
 
     def size(self) -> float:
-        from naraehon_fit.physics.grains.sizes import grain_size_um
+        from naraehon_fit.physics.grains import grain_size_um
 
         try:
             return grain_size_um(self.grain, self.grain_size_um)
@@ -209,7 +209,7 @@ def _wide(geometry):
 
 def _law_terms(law, d, d_ref_um, k, gamma):
     """(sigma_s' multiplier, darkening) of a grain law at size d (µm)."""
-    from naraehon_fit.physics.grains.sizes import darkening_factor
+    from naraehon_fit.physics.grains import darkening_factor
 
     if law == "scattering":
         return darkening_factor(d, d_ref_um, gamma), 1.0
@@ -230,9 +230,9 @@ def _grain_core(sa, ss_ref, eta, eta_c, m_ref, beta, k, gamma, d_ref_um, d, w, *
     import jax
     import jax.numpy as jnp
 
-    from naraehon_fit.physics.grains.sizes import roughness_from_grain
+    from naraehon_fit.physics.grains import roughness_from_grain
     from naraehon_fit.physics.reflectance import reflectance_components
-    from naraehon_fit.optics import albedo_from_total, dipole_total, rho_dt_hemispherical_average
+    from naraehon_fit.physics import albedo_from_total, dipole_total, rho_dt_hemispherical_average
 
     def one(dd):
         s_mult, dark = _law_terms(law, dd, d_ref_um, k, gamma)

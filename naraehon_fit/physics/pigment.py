@@ -1,7 +1,8 @@
 """The pigment model: one parameter set per pigment, a spectrum per grain size (section 4-3 of the paper).
 
-This is the single place where the grain laws are turned into a prediction; the synthetic-data generator and
-the fitter both call :func:`predict_spectrum`, so that what is generated is exactly what is fitted.
+A grain law (:mod:`naraehon_fit.physics.grains`) turns the parameters at the reference size into those of a grain
+size; :func:`predict_spectrum` then evaluates Eq. (2). The synthetic-data generator and the fitter both call it,
+so that what is generated is exactly what is fitted.
 """
 
 from __future__ import annotations
@@ -13,16 +14,14 @@ from typing import Literal
 
 import jax
 import jax.numpy as jnp
-from jaxtyping import Array, Float
+from jaxtyping import Array, ArrayLike, Float
 
 from naraehon_fit.errors import InputError
 from naraehon_fit.physics.geometry import Geometry
-from naraehon_fit.physics.grains.sizes import darkening_factor, roughness_from_grain
+from naraehon_fit.physics.grains import GrainLaw, get_law, roughness_from_grain
 from naraehon_fit.physics.reflectance import reflectance_factor
 
-__all__ = ["PigmentParameters", "GrainLaw", "predict_spectrum", "resolve_rho_dt_method"]
-
-GrainLaw = Literal["paper", "power", "scattering"]
+__all__ = ["PigmentParameters", "law_terms", "predict_spectrum", "resolve_rho_dt_method"]
 
 
 @jax.tree_util.register_dataclass
@@ -53,38 +52,52 @@ class PigmentParameters:
     d_ref_um: float = dataclasses.field(metadata=dict(static=True))
 
 
+def law_terms(
+    params: PigmentParameters, law: str | GrainLaw, grain_size_um: ArrayLike
+) -> tuple[Float[Array, "..."] | float, Float[Array, "..."] | float]:
+    """(sigma_s' multiplier, darkening factor) of ``law`` at ``grain_size_um`` (µm), with the law's exponent taken
+    from ``params`` (see :meth:`naraehon_fit.physics.grains.GrainLaw.terms`)."""
+    g = get_law(law)
+    exponent = None if g.exponent is None else getattr(params, g.exponent)
+    return g.terms(grain_size_um, params.d_ref_um, exponent)
+
+
 def predict_spectrum(
     params: PigmentParameters,
     geometry: Geometry,
     grain_size_um: float,
-    law: GrainLaw = "paper",
+    law: str | GrainLaw = "paper",
     normalization: Literal["unit", "paper"] = "unit",
     rho_dt_method: Literal["quadrature", "table", "auto"] = "quadrature",
 ) -> Float[Array, " n_wl"]:
     """Reflectance factor spectrum of a swatch of grain size ``grain_size_um`` (µm) under ``geometry``.
 
-    * ``paper``: subsurface term times (d_ref/d)^1 (the paper's R_d / sigma_p);
-    * ``power``: subsurface term times (d_ref/d)^k;
-    * ``scattering``: sigma_s'(d) = sigma_s'_ref (d_ref/d)^gamma, no darkening factor.
+    Arguments:
+        params: the pigment's parameters at the reference size ``params.d_ref_um``.
+        geometry: the measurement geometry.
+        grain_size_um: the grain size d, µm.
+        law: a registered grain law or its name (``paper``, ``power``, ``scattering``, ...): it gives sigma_s'(d)
+            and the darkening of the subsurface term.
+        normalization: of the Beckmann distribution (Eq. 8): ``unit`` or ``paper``.
+        rho_dt_method: how rho_dt is evaluated (:func:`naraehon_fit.optics.rho_dt`); :func:`resolve_rho_dt_method`
+            picks it for a fit.
 
-    The roughness follows m = m_ref (d/d_ref)^beta under every law. ``rho_dt_method`` chooses how rho_dt is
-    evaluated (:func:`naraehon_fit.optics.rho_dt`); :func:`resolve_rho_dt_method` picks it for a fit.
+    Returns:
+        The reflectance factor (pi x BRDF) on the parameters' wavelength grid. The roughness follows
+        m = m_ref (d/d_ref)^beta under every law.
     """
     d = jnp.asarray(grain_size_um)
     m = roughness_from_grain(d, params.m_ref, params.d_ref_um, params.beta)
-    if law == "paper":
-        dark = darkening_factor(d, params.d_ref_um, 1.0)
-        s = params.sigma_s_prime
-    elif law == "power":
-        dark = darkening_factor(d, params.d_ref_um, params.k)
-        s = params.sigma_s_prime
-    elif law == "scattering":
-        dark = 1.0
-        s = params.sigma_s_prime * darkening_factor(d, params.d_ref_um, params.gamma)
-    else:
-        raise ValueError(f"grain law {law!r}: valid values are 'paper', 'power' and 'scattering'")
+    s_mult, dark = law_terms(params, law, d)
     return reflectance_factor(
-        geometry, params.sigma_a, s, params.eta, m, normalization, darkening=dark, rho_dt_method=rho_dt_method
+        geometry,
+        params.sigma_a,
+        params.sigma_s_prime * s_mult,
+        params.eta,
+        m,
+        normalization,
+        darkening=dark,
+        rho_dt_method=rho_dt_method,
     )
 
 

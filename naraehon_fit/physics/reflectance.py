@@ -8,7 +8,9 @@ import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
 from naraehon_fit.physics.geometry import Geometry
-from naraehon_fit.optics import dipole_disk, dipole_total, rho_dt, rho_dt_hemispherical_average, torrance_sparrow
+from naraehon_fit.physics.dipole import dipole_disk, dipole_total
+from naraehon_fit.physics.microfacet import torrance_sparrow
+from naraehon_fit.physics.rho_dt import rho_dt, rho_dt_hemispherical_average
 from naraehon_fit.physics.microfacet import Normalization
 from naraehon_fit.physics.rho_dt import Method
 

@@ -145,7 +145,7 @@ def native_wavelengths_nm() -> np.ndarray:
 
 def grain_sizes_um(pigment: str) -> dict[int, float]:
     """Grain number -> size (µm) of a series: Table 1, or :data:`ASSUMED_SIZES_UM` for #5 and #6."""
-    from naraehon_fit.physics.grains.sizes import grain_size_table
+    from naraehon_fit.physics.grains import grain_size_table
 
     table = grain_size_table()
     return {g: float(table[g]) if g in table else ASSUMED_SIZES_UM[g] for g in TRUTH[_canonical(pigment)]["grains"]}

@@ -25,7 +25,7 @@ def test_published_total_diffuse_reflectance(name, sigma_s, sigma_a, eta, expect
 def test_anchor_inputs_reproduce_the_published_values_independently(name, sigma_s, sigma_a, eta, expected):
     """The table's coefficients and indices themselves give the published totals in an mpmath evaluation that
     shares no code with the library (so a wrong parameter row cannot pass by matching a wrong model)."""
-    import _mp_reference as ref
+    from tests.physics import _mp_reference as ref
 
     want = [float(ref.dipole_total(a, s, eta)) for a, s in zip(sigma_a, sigma_s)]
     np.testing.assert_allclose(want, expected, atol=6e-4)

@@ -3,6 +3,7 @@ its noise is what its stated std says (z-scores), it shows the paper's trends, a
 
 import json
 import pathlib
+import re
 import warnings
 
 import jax.numpy as jnp
@@ -13,7 +14,7 @@ from naraehon_fit import Geometry, load_config
 from naraehon_fit.physics.pigment import PigmentParameters, predict_spectrum
 from naraehon_fit.spectra.synth import SERIES, main, make_series
 
-REPO = pathlib.Path(__file__).resolve().parents[1]
+REPO = pathlib.Path(__file__).resolve().parents[2]
 SYNTH = REPO / "data" / "measurements" / "synthetic"
 CONFIG_OF = {"gunjo-artificial": "gunjo", "gunjo-natural": "gunjo-natural", "rokusho-natural": "rokusho",
              "gunryoku-artificial": "gunryoku"}
@@ -104,8 +105,44 @@ def test_generator_is_deterministic_and_marks_synthetic(tmp_path):
     shipped = sorted(p.name for p in SYNTH.iterdir() if p.name != "README.md")
     assert made == shipped
     for n in made:
-        assert (tmp_path / n).read_bytes() == (SYNTH / n).read_bytes(), n
+        _assert_same_up_to_rounding((tmp_path / n).read_text(), (SYNTH / n).read_text(), n)
         assert "SYNTHETIC" in (tmp_path / n).read_text()[:400], n
     assert "SYNTHETIC" in (SYNTH / "README.md").read_text()
     total = sum((SYNTH / n).stat().st_size for n in shipped)
     assert total < 3_000_000
+
+
+_NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
+
+# Floating point is not bit-identical across CPUs and XLA builds: the same seed gives the same noise draws, but a
+# model value may differ by a few ulp (relative ~1e-15), and after printing that can flip the last printed digit.
+# So every number must agree to 1e-9 relative (a million times the ulp-level spread, far below any change a code
+# edit would make to the generator: those move values by >= 1e-6 relative) plus one unit of its last printed
+# decimal place (a rounding flip); everything that is not a number must be identical.
+_REL_TOL = 1e-9
+
+
+def _last_place(token: str) -> float:
+    mantissa, _, exponent = token.lower().partition("e")
+    decimals = len(mantissa.partition(".")[2])
+    return 10.0 ** (-decimals + (int(exponent) if exponent else 0))
+
+
+def _assert_same_up_to_rounding(made: str, shipped: str, name: str) -> None:
+    assert _NUMBER.split(made) == _NUMBER.split(shipped), f"{name}: the text around the numbers differs"
+    a, b = _NUMBER.findall(made), _NUMBER.findall(shipped)
+    assert len(a) == len(b), name
+    for x, y in zip(a, b):
+        tol = _REL_TOL * max(abs(float(x)), abs(float(y))) + max(_last_place(x), _last_place(y))
+        assert abs(float(x) - float(y)) <= tol, f"{name}: {x} against {y} (tolerance {tol:g})"
+
+
+def test_rounding_comparison_detects_a_changed_value():
+    """The tolerant comparison above still fails on a real change (and on changed text)."""
+    _assert_same_up_to_rounding("350.00\t1620.08\n", "350.00\t1620.09\n", "one flip")
+    with pytest.raises(AssertionError):
+        _assert_same_up_to_rounding("350.00\t1620.08\n", "350.00\t1620.10\n", "two units")
+    with pytest.raises(AssertionError):
+        _assert_same_up_to_rounding('"eta": 4.041361007276066', '"eta": 4.041361017276066', "json")
+    with pytest.raises(AssertionError):
+        _assert_same_up_to_rounding("a 1.0", "b 1.0", "text")

@@ -26,7 +26,7 @@ import jax
 import numpy as np
 import pytest
 
-import _export_fixtures as fx
+from tests.outputs import _export_fixtures as fx
 from naraehon_fit import Geometry, library, synth
 from naraehon_fit import reflectance_factor as _reflectance_factor
 from naraehon_fit.errors import InputError

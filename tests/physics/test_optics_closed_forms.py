@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from scipy import integrate
 
-import _mp_reference as ref
+from tests.physics import _mp_reference as ref
 from naraehon_fit import optics
 from naraehon_fit.physics import dipole as _dipole
 RTOL = 1e-12

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from scipy import integrate
 
-import _mp_reference as ref
+from tests.physics import _mp_reference as ref
 import naraehon_fit as nf
 from naraehon_fit import optics
 from naraehon_fit.physics import rho_dt as _rho_dt

@@ -35,7 +35,7 @@ from naraehon_fit.posterior.cases import TRUTH_SMALL, small_problem
 from naraehon_fit.posterior.options import PosteriorOptions
 from naraehon_fit.posterior.priors import Prior, build_prior
 
-REPO = pathlib.Path(__file__).resolve().parents[1]
+REPO = pathlib.Path(__file__).resolve().parents[2]
 
 
 # --- a Gaussian "problem" with an exact posterior --------------------------------------------------------------
@@ -340,8 +340,8 @@ def test_nuts_matches_exact_posterior():
 _KILL_SCRIPT = textwrap.dedent(
     """
     import sys
-    sys.path.insert(0, {tests!r})
-    from test_posterior import gauss_lp, KILL_OPTS
+    sys.path.insert(0, {repo!r})
+    from tests.posterior.test_posterior import gauss_lp, KILL_OPTS
     from naraehon_fit.posterior.sampler import run_emcee
     lp, mu, sd = gauss_lp(3)
     run_emcee(lp, mu, KILL_OPTS, chain_path=sys.argv[1], resume=len(sys.argv) > 2,
@@ -357,7 +357,7 @@ KILL_OPTS = PosteriorOptions(walkers=16, seed=7, convergence={"check_every": 50,
 @pytest.mark.slow
 def test_sigkill_then_resume(tmp_path):
     script = tmp_path / "run.py"
-    script.write_text(_KILL_SCRIPT.format(tests=str(REPO / "tests")))
+    script.write_text(_KILL_SCRIPT.format(repo=str(REPO)))
     chain_file = tmp_path / "chain.h5"
     proc = subprocess.Popen([sys.executable, str(script), str(chain_file)], stdout=subprocess.PIPE, text=True,
                             cwd=REPO)

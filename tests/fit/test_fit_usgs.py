@@ -10,7 +10,7 @@ import warnings
 import numpy as np
 import pytest
 
-from naraehon_fit.spectra.config import load_config
+from naraehon_fit.config import load_config
 from naraehon_fit.fit.core import FitResult, compare_laws, fit_pigment
 from naraehon_fit.outputs.report import delta_e2000
 
@@ -23,7 +23,7 @@ pytestmark = pytest.mark.slow  # each runs full fits (compilation included)
 def malachite(shared_data):
     import pathlib
 
-    cfg = load_config(pathlib.Path(__file__).resolve().parents[1] / CONFIG, data_root=shared_data)
+    cfg = load_config(pathlib.Path(__file__).resolve().parents[2] / CONFIG, data_root=shared_data)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         ms = cfg.load_measurements()

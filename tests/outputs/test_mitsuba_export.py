@@ -14,7 +14,6 @@ geometry (45 deg in, 0 deg view), eta = 1.73, m = 0.2, on gray materials written
 from __future__ import annotations
 
 import os
-import sys
 
 import numpy as np
 import pytest
@@ -24,8 +23,7 @@ mi = pytest.importorskip("mitsuba")
 from naraehon_fit import Geometry, library, reflectance_factor  # noqa: E402
 from naraehon_fit.outputs.renderers import material_id  # noqa: E402
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "benchmarks"))
-from mitsuba_slab import render_reflectance_factor, slab_scene_xml  # noqa: E402
+from benchmarks.mitsuba_slab import render_reflectance_factor, slab_scene_xml  # noqa: E402
 
 # BENCHMARKS.md, export: albedo a' -> dipole/Mitsuba - 1 (volpath, 16x16 px x 512 spp, s.e. <= 0.015 relative)
 TABLE_ALBEDO = np.array([0.3, 0.5, 0.7, 0.8, 0.9, 0.95, 0.98, 0.99, 0.995])

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import naraehon_fit as nf
-from conftest import SHARED
+from tests.conftest import SHARED
 
 # ----------------------------------------------------------------------------------------------------- Geometry
 BAD_GEOMETRIES = [

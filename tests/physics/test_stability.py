@@ -278,7 +278,7 @@ def test_sigma_a_zero_gradient_convention():
     # (the next term of its expansion is odd in sigma_tr = sqrt(3 sigma_a sigma_t'): ~1e-8 relative at 1e-16)
     assert float(gd(1.0, 0.0, ss, eta)) == pytest.approx(float(gd(1.0, 1e-16, ss, eta)), rel=1e-6)
     # and it is the one-sided derivative at 0, evaluated in mpmath (tiny steps at 50 digits)
-    import _mp_reference as ref
+    from tests.physics import _mp_reference as ref
     import mpmath as mp
 
     one_sided = mp.diff(lambda x: ref.dipole_disk(1.0, x, ss, eta), mp.mpf(0), direction=1)

@@ -180,7 +180,7 @@ class Config(_Strict):
 
         ``resample=True`` puts each on the fit grid (linear interpolation, never extrapolating). Held-out
         measurements (``hold_out: true``, for checking a prediction) are left out unless ``include_held_out``."""
-        from naraehon_fit.physics.grains.sizes import grain_size_table
+        from naraehon_fit.physics.grains import grain_size_table
         from naraehon_fit.spectra.readers import CountsNoise, read_measurement
 
         fr = self.fit_range_nm()

@@ -11,7 +11,7 @@ import numpy as np
 
 from naraehon_fit.posterior.cases import small_problem
 
-REPO = pathlib.Path(__file__).resolve().parents[1]
+REPO = pathlib.Path(__file__).resolve().parents[2]
 
 
 def _write_case(tmp: pathlib.Path, max_steps: int) -> pathlib.Path:

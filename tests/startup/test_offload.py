@@ -21,7 +21,7 @@ from naraehon_fit.startup import helper as _offload
 from naraehon_fit.spectra.measurement import _colour_resample, _interpolate
 from naraehon_fit.outputs.report import delta_e2000, render_png
 
-REPO = pathlib.Path(__file__).resolve().parents[1]
+REPO = pathlib.Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture
@@ -115,7 +115,7 @@ def test_launcher_skips_the_helper_where_it_cannot_help(monkeypatch):
 def test_fit_pigment_command_with_the_helper(tmp_path):
     """The real command (launcher + helper) on a small SYNTHETIC config: the spectra it fitted were resampled by
     the helper, its ΔE and fit.png computed there; each equals what this process computes from the same files."""
-    from test_cli import _small_config
+    from tests.cli.test_cli import _small_config
 
     from naraehon_fit import load_config
 

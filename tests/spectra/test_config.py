@@ -13,7 +13,7 @@ from naraehon_fit import InputWarning, load_config
 from naraehon_fit.errors import InputError
 from naraehon_fit.fit.options import FitOptions, ModelOptions
 
-REPO = pathlib.Path(__file__).resolve().parents[1]
+REPO = pathlib.Path(__file__).resolve().parents[2]
 CONFIGS = REPO / "configs"
 SYNTH = REPO / "data" / "measurements" / "synthetic"
 

@@ -15,7 +15,7 @@ from naraehon_fit import synth
 from naraehon_fit.cli.main import main
 from naraehon_fit.physics.pigment import predict_spectrum
 
-REPO = pathlib.Path(__file__).resolve().parents[1]
+REPO = pathlib.Path(__file__).resolve().parents[2]
 GUNJO = REPO / "configs" / "gunjo.yaml"
 
 
