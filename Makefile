@@ -4,13 +4,13 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test test-all bench stress notebooks clean
+.PHONY: demo test test-all lint typecheck docs check bench stress notebooks clean
 
 $(STAMP): pyproject.toml
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "error: $(PYTHON) not found; set PYTHON=/path/to/python3.11" >&2; exit 2; }
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[test,notebooks]'
+	$(PY) -m pip install --quiet -e '.[test,notebooks,dev]'
 	touch $(STAMP)
 
 demo: $(STAMP)
@@ -24,6 +24,23 @@ test: $(STAMP)
 test-all: $(STAMP)
 	$(PY) -m pytest -n 2 -q
 
+# The gate that .ci/run passes before the tests (and .pre-commit-config.yaml runs on commit): ruff's default
+# rules and its formatter, pyright (basic on the package, strict on naraehon_fit/physics), the documentation
+# built with warnings as errors (into site/).
+LINT_PATHS := naraehon_fit naraehon_fit_cli tests benchmarks tools notebooks/make_notebooks.py
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check $(LINT_PATHS)
+	$(VENV)/bin/ruff format --check $(LINT_PATHS)
+
+typecheck: $(STAMP)
+	$(VENV)/bin/pyright
+
+docs: $(STAMP)
+	$(VENV)/bin/mkdocs build --strict --site-dir site
+
+check: lint typecheck docs
+
 bench: $(STAMP)
 	$(PY) -m benchmarks.run $(BENCH_ARGS)
 
@@ -35,4 +52,4 @@ notebooks: $(STAMP)
 	$(VENV)/bin/jupyter lab --notebook-dir=notebooks $(NB_ARGS)
 
 clean:
-	rm -rf $(VENV) out .pytest_cache
+	rm -rf $(VENV) out site .pytest_cache

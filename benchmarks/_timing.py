@@ -24,7 +24,7 @@ class Timing:
     runs: int
     number: int
 
-    def per(self, n: int) -> "Timing":
+    def per(self, n: int) -> Timing:
         """The same timing per item of a batch of n."""
         return Timing(self.median / n, self.lo / n, self.hi / n, self.runs, self.number)
 

@@ -50,8 +50,10 @@ def _scene_driven(fits, out, pigments=None):
     from naraehon_fit.outputs.scene import Scene
 
     if pigments is None:
-        pigments = {"gunjo-artificial-synthetic": (GrainRequest(9), GrainRequest(14)),
-                    "rokusho-natural-synthetic": (GrainRequest(14),)}
+        pigments = {
+            "gunjo-artificial-synthetic": (GrainRequest(9), GrainRequest(14)),
+            "rokusho-natural-synthetic": (GrainRequest(14),),
+        }
     scene = Scene(renderer="mitsuba", colour="spectral", pigments=pigments, tables=("swatches",))
     return len(export(fits, os.path.join(out, "scene"), scene=scene))
 
@@ -83,19 +85,28 @@ def gray_materials(directory: str, albedo: float, m: float, eta: float) -> tuple
     ``eta``, written by the exporter itself (``_renderers.write_mitsuba``, RGB mode): its ``_medium``,
     ``_boundary`` and ``_plastic`` (roughplastic: diffuse_reflectance = R(albedo) x tbar). R and tbar come from
     the same functions the library uses (dipole_total, rho_dt_hemispherical_average). Returns (xml, id)."""
+    from naraehon_fit.optics import dipole_total, rho_dt_hemispherical_average
     from naraehon_fit.outputs.library import SCHEMA_ID, SCHEMA_VERSION
     from naraehon_fit.outputs.renderers import material_id, write_mitsuba
-    from naraehon_fit.optics import dipole_total, rho_dt_hemispherical_average
 
     total = float(dipole_total(1.0 - albedo, albedo, eta))
     tbar = float(rho_dt_hemispherical_average(m, eta, "unit"))
-    rgb = {"albedo": [albedo] * 3, "sigma_t_mm": [1.0] * 3, "total_diffuse_reflectance": [total] * 3,
-           "eta": eta}
-    grain = {"grain": None, "grain_size_um": 1.0, "roughness_m": m, "eta": eta, "hemispherical_transmittance": tbar,
-             "rgb": rgb}
-    doc = {"schema": SCHEMA_ID, "schema_version": SCHEMA_VERSION, "colour_mode": "rgb",
-           "generator": {"version": "benchmark", "created_utc": "-"},
-           "pigments": [{"name": "gray", "grains": [grain]}]}
+    rgb = {"albedo": [albedo] * 3, "sigma_t_mm": [1.0] * 3, "total_diffuse_reflectance": [total] * 3, "eta": eta}
+    grain = {
+        "grain": None,
+        "grain_size_um": 1.0,
+        "roughness_m": m,
+        "eta": eta,
+        "hemispherical_transmittance": tbar,
+        "rgb": rgb,
+    }
+    doc = {
+        "schema": SCHEMA_ID,
+        "schema_version": SCHEMA_VERSION,
+        "colour_mode": "rgb",
+        "generator": {"version": "benchmark", "created_utc": "-"},
+        "pigments": [{"name": "gray", "grains": [grain]}],
+    }
     os.makedirs(directory, exist_ok=True)
     (path,) = write_mitsuba(doc, directory, "rgb")
     return path, material_id("gray", grain)
@@ -110,12 +121,15 @@ def mitsuba_table(spp: int, size: int, eta: float = 1.73, m: float = 0.2) -> Non
     import mitsuba as mi
 
     mi.set_variant("scalar_rgb")
-    import naraehon_fit as nf
     from mitsuba_slab import render_reflectance_factor, slab_scene_xml
 
+    import naraehon_fit as nf
+
     geom = nf.Geometry(45.0, 0.0, 180.0, None)
-    print(f"Mitsuba {mi.__version__} scalar_rgb volpath, {size}x{size} px x {spp} spp; eta={eta}, Beckmann m={m}, "
-          f"45 deg incidence, 0 deg view, wide illumination")
+    print(
+        f"Mitsuba {mi.__version__} scalar_rgb volpath, {size}x{size} px x {spp} spp; eta={eta}, Beckmann m={m}, "
+        f"45 deg incidence, 0 deg view, wide illumination"
+    )
     print("| albedo a' | Mitsuba RF | +-1 s.e. | dipole RF | dipole/Mitsuba - 1 |")
     print("|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as tmp:
@@ -126,15 +140,18 @@ def mitsuba_table(spp: int, size: int, eta: float = 1.73, m: float = 0.2) -> Non
             model = float(nf.reflectance_factor(geom, 1.0 - a, a, eta, m))
             r = float(mean.mean())
             s = float(se.mean()) / math.sqrt(3.0)
-            print(f"| {a} | {r:.4f} | {s:.4f} | {model:.4f} | {model / r - 1:+.3f} |   ({time.perf_counter() - t:.0f} s)")
+            print(
+                f"| {a} | {r:.4f} | {s:.4f} | {model:.4f} | {model / r - 1:+.3f} |   ({time.perf_counter() - t:.0f} s)"
+            )
 
 
 #: roughness sweep of the roughplastic table (the tested grain has m = 0.2)
 PLASTIC_ROUGHNESS = (0.05, 0.1, 0.2, 0.3, 0.5)
 
 
-def roughplastic_table(spp: int, size: int, eta: float = 1.73, incidence_deg: float = 45.0,
-                       view_deg: float = 0.0) -> None:
+def roughplastic_table(
+    spp: int, size: int, eta: float = 1.73, incidence_deg: float = 45.0, view_deg: float = 0.0
+) -> None:
     """The exported ``roughplastic`` surface (nonlinear=false, diffuse_reflectance = R tbar) rendered by Mitsuba
     on a flat slab under a distant light vs the model's reflectance_factor (rough boundary + dipole, wide
     illumination), over albedo a' and Beckmann m, at the measurement geometry. A flat surface under a delta light
@@ -144,13 +161,16 @@ def roughplastic_table(spp: int, size: int, eta: float = 1.73, incidence_deg: fl
     import numpy as np
 
     mi.set_variant("scalar_rgb")
-    import naraehon_fit as nf
     from mitsuba_slab import render_reflectance_factor, slab_scene_xml
 
+    import naraehon_fit as nf
+
     geom = nf.Geometry(incidence_deg, view_deg, 180.0, None)
-    print(f"Mitsuba {mi.__version__} scalar_rgb, roughplastic (Beckmann, nonlinear=false), {size}x{size} px x "
-          f"{spp} spp; eta={eta}, {incidence_deg:g} deg incidence, {view_deg:g} deg view; model: reflectance_factor, "
-          "wide illumination")
+    print(
+        f"Mitsuba {mi.__version__} scalar_rgb, roughplastic (Beckmann, nonlinear=false), {size}x{size} px x "
+        f"{spp} spp; eta={eta}, {incidence_deg:g} deg incidence, {view_deg:g} deg view; model: reflectance_factor, "
+        "wide illumination"
+    )
     print("| Beckmann m | albedo a' | Mitsuba RF | +-1 s.e. | model RF | roughplastic/model - 1 |")
     print("|---|---|---|---|---|---|")
     worst = {}
@@ -158,8 +178,9 @@ def roughplastic_table(spp: int, size: int, eta: float = 1.73, incidence_deg: fl
         for m in PLASTIC_ROUGHNESS:
             for a in ALBEDOS:
                 path, mid = gray_materials(os.path.join(tmp, f"m{m}a{a}"), a, m, eta)
-                xml = slab_scene_xml(path, mid, kind="plastic", incidence_deg=incidence_deg, view_deg=view_deg,
-                                     spp=spp, size=size)
+                xml = slab_scene_xml(
+                    path, mid, kind="plastic", incidence_deg=incidence_deg, view_deg=view_deg, spp=spp, size=size
+                )
                 mean, se = render_reflectance_factor(xml, incidence_deg)
                 model = float(nf.reflectance_factor(geom, 1.0 - a, a, eta, m))
                 r = float(mean.mean())
@@ -191,13 +212,15 @@ def main(argv=None) -> int:
         return 0
     if args.smoke:
         with tempfile.TemporaryDirectory() as tmp:
-            from naraehon_fit.outputs.library import GrainRequest
             import _export_fixtures as fx
+
+            from naraehon_fit.outputs.library import GrainRequest
 
             # one pigment (the scene of the benchmark, less rokusho): the pipeline, not a figure
             fit = fx.write_truth_fit(os.path.join(tmp, PIGMENTS[0]), pigment=PIGMENTS[0])
-            n = _scene_driven([fit], os.path.join(tmp, "s"),
-                              {"gunjo-artificial-synthetic": (GrainRequest(9), GrainRequest(14))})
+            n = _scene_driven(
+                [fit], os.path.join(tmp, "s"), {"gunjo-artificial-synthetic": (GrainRequest(9), GrainRequest(14))}
+            )
             print(f"smoke: scene-driven export wrote {n} files")
         return 0
     bench_export(args.runs)

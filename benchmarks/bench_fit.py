@@ -37,7 +37,7 @@ REPO = pathlib.Path(__file__).resolve().parents[1]
 
 def _timed(cmd: list[str], env: dict) -> float:
     t = time.perf_counter()
-    r = subprocess.run(cmd, env=env, capture_output=True, text=True, cwd=REPO)
+    r = subprocess.run(cmd, env=env, capture_output=True, text=True, cwd=REPO, check=False)
     dt = time.perf_counter() - t
     if r.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd)} failed ({r.returncode}):\n{r.stdout}\n{r.stderr}")

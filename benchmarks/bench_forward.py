@@ -58,7 +58,7 @@ def inputs(n_spectra: int, n_wl: int, dtype):
     sa = np.tile(sigma_a_truth("gunjo-artificial", wl), (n_spectra, 1))
     ss = sigma_s_truth("gunjo-artificial", wl)[None, :] * (5.0 / sizes)[:, None]
     m = np.asarray(roughness_from_grain(sizes, t["m_ref"], 5.0, t["beta"]))
-    c = lambda x: jnp.asarray(x, dtype)  # noqa: E731
+    c = lambda x: jnp.asarray(x, dtype)
     return c(sa), c(ss), c(t["eta"]), c(m)
 
 
@@ -73,9 +73,16 @@ def _rel(a, b):
 
 
 # ------------------------------------------------------------------------------------------------ throughput
-def throughput(n_spectra: int, n_wl: int, runs: int, dense_max: int, dense_methods=("quadrature", "table")) -> list[str]:
-    rows = ["| what | rho_dt | dtype | spectra x wavelengths | ms per batch, median (min-max) | samples/s | "
-            "max rel. diff. vs float64 quadrature |", "|---|---|---|---|---|---|---|"]
+def throughput(
+    n_spectra: int, n_wl: int, runs: int, dense_max: int, dense_methods=("quadrature", "table")
+) -> list[str]:
+    rows = [
+        (
+            "| what | rho_dt | dtype | spectra x wavelengths | ms per batch, median (min-max) | samples/s | "
+            "max rel. diff. vs float64 quadrature |"
+        ),
+        "|---|---|---|---|---|---|---|",
+    ]
     n = n_spectra * n_wl
     ref = {}
     for method in ("quadrature", "table"):
@@ -83,7 +90,7 @@ def throughput(n_spectra: int, n_wl: int, runs: int, dense_max: int, dense_metho
 
         def structured(sa, ss, eta, m, method=method):
             """Every non-zero of the Jacobian: d/dsigma_a, d/dsigma_s' (diagonal), d/deta, d/dm per sample."""
-            f = lambda a, s, e, r: spectrum(a, s, e, r, method)  # noqa: E731
+            f = lambda a, s, e, r: spectrum(a, s, e, r, method)
             one, zero = jnp.ones_like(sa), jnp.zeros_like(sa)
             s0 = jnp.zeros((), sa.dtype)
             _, da = jax.jvp(f, (sa, ss, eta, m), (one, zero, s0, s0))
@@ -93,8 +100,11 @@ def throughput(n_spectra: int, n_wl: int, runs: int, dense_max: int, dense_metho
             return jnp.stack([da, ds, de, dm])
 
         jac = jax.jit(jax.vmap(structured, in_axes=(0, 0, None, 0)))
-        dense = jax.jit(jax.vmap(jax.jacfwd(functools.partial(spectrum, method=method), argnums=(0, 1, 2, 3)),
-                                 in_axes=(0, 0, None, 0)))
+        dense = jax.jit(
+            jax.vmap(
+                jax.jacfwd(functools.partial(spectrum, method=method), argnums=(0, 1, 2, 3)), in_axes=(0, 0, None, 0)
+            )
+        )
         for dtype in (jnp.float64, jnp.float32):
             args = inputs(n_spectra, n_wl, dtype)
             name = np.dtype(dtype).name
@@ -102,14 +112,18 @@ def throughput(n_spectra: int, n_wl: int, runs: int, dense_max: int, dense_metho
                 out = np.asarray(fn(*args), np.float64)
                 if dtype == jnp.float64 and method == "quadrature":
                     ref[what] = out
-                t = measure(lambda fn=fn: fn(*args), runs)
+                t = measure(lambda fn=fn: fn(*args), runs)  # noqa: B023 (used within this iteration)
                 diff = "-" if (dtype == jnp.float64 and method == "quadrature") else f"{_rel(out, ref[what]):.1e}"
-                rows.append(f"| {what} | {method} | {name} | {n_spectra} x {n_wl} | {t.fmt('ms')} | "
-                            f"{n / t.median:.3g} | {diff} |")
+                rows.append(
+                    f"| {what} | {method} | {name} | {n_spectra} x {n_wl} | {t.fmt('ms')} | "
+                    f"{n / t.median:.3g} | {diff} |"
+                )
             if n_spectra * n_wl * (2 * n_wl + 2) <= dense_max and method in dense_methods:
-                t = measure(lambda: dense(*args), runs)
-                rows.append(f"| Jacobian, dense jax.jacfwd | {method} | {name} | {n_spectra} x {n_wl} | "
-                            f"{t.fmt('ms')} | {n / t.median:.3g} | - |")
+                t = measure(lambda: dense(*args), runs)  # noqa: B023 (used within this iteration)
+                rows.append(
+                    f"| Jacobian, dense jax.jacfwd | {method} | {name} | {n_spectra} x {n_wl} | "
+                    f"{t.fmt('ms')} | {n / t.median:.3g} | - |"
+                )
     return rows
 
 
@@ -124,9 +138,11 @@ def disk_vs_quadrature(n_points: int, runs: int, orders=(16, 64, 256, 1024)) -> 
     closed = jax.jit(optics.dipole_disk)
     exact = np.asarray(closed(*args))
     t_closed = measure(lambda: closed(*args), runs)
-    rows = ["| method | us per disk, median (min-max) | max rel. error vs closed form | time / closed form |",
-            "|---|---|---|---|",
-            f"| closed form (`dipole_disk`) | {t_closed.per(n_points).fmt('us')} | - | 1 |"]
+    rows = [
+        "| method | us per disk, median (min-max) | max rel. error vs closed form | time / closed form |",
+        "|---|---|---|---|",
+        f"| closed form (`dipole_disk`) | {t_closed.per(n_points).fmt('us')} | - | 1 |",
+    ]
     for n in orders:
         x, w = np.polynomial.legendre.leggauss(n)
         u = jnp.asarray(0.5 * (x + 1.0))
@@ -141,8 +157,10 @@ def disk_vs_quadrature(n_points: int, runs: int, orders=(16, 64, 256, 1024)) -> 
 
         err = _rel(quad(*args), exact)
         t = measure(lambda quad=quad: quad(*args), runs)
-        rows.append(f"| radial Gauss-Legendre, {n} nodes | {t.per(n_points).fmt('us')} | {err:.1e} | "
-                    f"{t.median / t_closed.median:.3g} |")
+        rows.append(
+            f"| radial Gauss-Legendre, {n} nodes | {t.per(n_points).fmt('us')} | {err:.1e} | "
+            f"{t.median / t_closed.median:.3g} |"
+        )
     return rows
 
 
@@ -180,8 +198,13 @@ def rho_dt_geometry_vs_table(n_spectra: int, runs: int, n_table: int = 91) -> li
         ("shipped Chebyshev table, full 3-D (cos traced)", lambda: shipped_3d(cos, m, eta)),
         ("shipped Chebyshev table, per geometry (cos contracted ahead of time)", lambda: shipped_geometry(m, eta)),
     ]
-    out = ["| rho_dt for a geometry | ms per batch of spectra, median (min-max) | max rel. diff. vs direct | "
-           "time / direct |", "|---|---|---|---|"]
+    out = [
+        (
+            "| rho_dt for a geometry | ms per batch of spectra, median (min-max) | max rel. diff. vs direct | "
+            "time / direct |"
+        ),
+        "|---|---|---|---|",
+    ]
     t_d = None
     for label, fn in cases:
         err = _rel(fn(), ref)
@@ -207,13 +230,19 @@ def hoisted_vs_recomputed(n_spectra: int, n_wl: int, runs: int, method: str = "q
     return [
         "| wavelength-independent terms | ms per batch, median (min-max) | samples/s | time / hoisted |",
         "|---|---|---|---|",
-        f"| hoisted: scalar eta, m (rho_dt once per spectrum) | {t_h.fmt('ms')} | "
-        f"{n_spectra * n_wl / t_h.median:.3g} | 1 |",
-        f"| recomputed: eta, m per wavelength (rho_dt per sample) | {t_r.fmt('ms')} | "
-        f"{n_spectra * n_wl / t_r.median:.3g} | {t_r.median / t_h.median:.3g} |",
+        (
+            f"| hoisted: scalar eta, m (rho_dt once per spectrum) | {t_h.fmt('ms')} | "
+            f"{n_spectra * n_wl / t_h.median:.3g} | 1 |"
+        ),
+        (
+            f"| recomputed: eta, m per wavelength (rho_dt per sample) | {t_r.fmt('ms')} | "
+            f"{n_spectra * n_wl / t_r.median:.3g} | {t_r.median / t_h.median:.3g} |"
+        ),
         "",
-        f"Same values either way (largest relative difference {diff:.1e}); batch {n_spectra} spectra x {n_wl} "
-        f"wavelengths, rho_dt by the {method}.",
+        (
+            f"Same values either way (largest relative difference {diff:.1e}); batch {n_spectra} spectra x {n_wl} "
+            f"wavelengths, rho_dt by the {method}."
+        ),
     ]
 
 
@@ -233,15 +262,19 @@ def main(argv=None) -> int:
         orders, dense_methods, hoist_method = (16,), ("table",), "table"
     else:
         orders, dense_methods, hoist_method = (16, 64, 256, 1024), ("quadrature", "table"), "quadrature"
-    print(f"Load average {load()} at the start; {a.runs} runs per figure; SYNTHETIC inputs (artificial-gunjo truth), "
-          f"geometry 45/0 deg, 0.5 mm spot.")
+    print(
+        f"Load average {load()} at the start; {a.runs} runs per figure; SYNTHETIC inputs (artificial-gunjo truth), "
+        f"geometry 45/0 deg, 0.5 mm spot."
+    )
     print()
     print("**Throughput** (batch of spectra, one grain each; a sample = one wavelength of one spectrum):")
     print()
     print("\n".join(throughput(a.spectra, a.wavelengths, a.runs, a.dense_max, dense_methods)))
     print()
-    print(f"**Closed-form disk against radial quadrature** ({a.disk_points} random disks: a 0.05-5 mm, sigma_a "
-          "0.01-50, sigma_s' 10-1000 mm^-1, eta 1.3-2):")
+    print(
+        f"**Closed-form disk against radial quadrature** ({a.disk_points} random disks: a 0.05-5 mm, sigma_a "
+        "0.01-50, sigma_s' 10-1000 mm^-1, eta 1.3-2):"
+    )
     print()
     print("\n".join(disk_vs_quadrature(a.disk_points, a.runs, orders)))
     print()

@@ -33,6 +33,7 @@ import numpy as np
 import naraehon_fit  # noqa: F401  (enables float64)
 from naraehon_fit.optics import rho_dt, rho_dt_table
 from naraehon_fit.physics import rho_dt as impl
+
 from .rho_dt_reference import rho_dt_reference
 
 SETTINGS = [  # (n_tau, n_phi, n_fill): the front from 1e-4 to 5e-11 (five settings keep make bench short)
@@ -150,9 +151,15 @@ def run(n_points: int, n_ref: int, n_grazing: int, runs: int, settings, high=HIG
         row["err_thigh"] = float(np.max(np.abs(np.asarray(f(*(jnp.asarray(x) for x in (t_mu, t_m, t_eta)))) - high_t)))
 
     for n_tau, n_phi, n_fill in settings:
-        f = jax.jit(lambda c, mm, e: rho_dt(c, mm, e, n_tau=n_tau, n_phi=n_phi, n_fill=n_fill))
-        row = {"method": "quadrature", "setting": f"({n_tau}, {n_phi}, {n_fill})", "n_tau": n_tau, "n_phi": n_phi,
-               "n_fill": n_fill, "evals": (7 + n_fill) * n_tau * 3 * n_phi}
+        f = jax.jit(lambda c, mm, e: rho_dt(c, mm, e, n_tau=n_tau, n_phi=n_phi, n_fill=n_fill))  # noqa: B023 (used within this iteration)
+        row = {
+            "method": "quadrature",
+            "setting": f"({n_tau}, {n_phi}, {n_fill})",
+            "n_tau": n_tau,
+            "n_phi": n_phi,
+            "n_fill": n_fill,
+            "evals": (7 + n_fill) * n_tau * 3 * n_phi,
+        }
         out64 = _time_dtypes(f, (mu, m, eta), runs, n_points, row)
         at_ref = np.asarray(f(*(jnp.asarray(x) for x in (r_mu, r_m, r_eta))))
         row["err_ref"] = float(np.max(np.abs(at_ref - ref)))
@@ -205,10 +212,18 @@ def run(n_points: int, n_ref: int, n_grazing: int, runs: int, settings, high=HIG
 def pareto(rows) -> list[dict]:
     """The time-against-error front inside the table domain: (method, dtype, us/pt, max |error| vs reference)
     points not beaten in both by another."""
-    pts = [{"method": r["method"], "setting": r["setting"], "dtype": d, "us": r[d][0], "err": r[f"err_tref_{d}"]}
-           for r in rows for d in ("f64", "f32")]
-    front = [p for p in pts if not any(q["us"] <= p["us"] and q["err"] <= p["err"] and (q["us"] < p["us"] or
-                                       q["err"] < p["err"]) for q in pts)]
+    pts = [
+        {"method": r["method"], "setting": r["setting"], "dtype": d, "us": r[d][0], "err": r[f"err_tref_{d}"]}
+        for r in rows
+        for d in ("f64", "f32")
+    ]
+    front = [
+        p
+        for p in pts
+        if not any(
+            q["us"] <= p["us"] and q["err"] <= p["err"] and (q["us"] < p["us"] or q["err"] < p["err"]) for q in pts
+        )
+    ]
     return sorted(pts, key=lambda p: p["us"]), sorted(front, key=lambda p: p["us"])
 
 
@@ -222,11 +237,13 @@ def plot(rows, path) -> str:
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
     style = {"quadrature": "o", "table, cos traced": "s", "table, cos concrete": "D"}
     for p in pts:
-        ax.scatter(p["us"], max(p["err"], 1e-17), marker=style[p["method"]],
-                   color="C0" if p["dtype"] == "f64" else "C1", s=30)
+        ax.scatter(
+            p["us"], max(p["err"], 1e-17), marker=style[p["method"]], color="C0" if p["dtype"] == "f64" else "C1", s=30
+        )
         if p["method"] == "quadrature" and p["dtype"] == "f64":
-            ax.annotate(p["setting"], (p["us"], max(p["err"], 1e-17)), fontsize=6, xytext=(3, 3),
-                        textcoords="offset points")
+            ax.annotate(
+                p["setting"], (p["us"], max(p["err"], 1e-17)), fontsize=6, xytext=(3, 3), textcoords="offset points"
+            )
     ax.plot([p["us"] for p in front], [max(p["err"], 1e-17) for p in front], "k--", lw=0.8, label="front")
     for lab, mk in style.items():
         ax.scatter([], [], marker=mk, color="gray", label=lab)
@@ -281,8 +298,12 @@ def main(argv=None):
     p.add_argument("--n-grazing", type=int, default=50, help="grazing points added to the reference check")
     p.add_argument("--n-table-ref", type=int, default=200, help="random points of the table domain checked")
     p.add_argument("--runs", type=int, default=5)
-    p.add_argument("--plot", default=None, help="where the front is drawn (default benchmarks/rho_dt_pareto.png; "
-                   "'none' for no plot; --smoke draws none unless given)")
+    p.add_argument(
+        "--plot",
+        default=None,
+        help="where the front is drawn (default benchmarks/rho_dt_pareto.png; "
+        "'none' for no plot; --smoke draws none unless given)",
+    )
     a = p.parse_args(argv)
     if a.smoke:
         a.n, a.n_ref, a.n_grazing, a.n_table_ref, a.runs = 64, 2, 1, 2, 5
@@ -294,24 +315,32 @@ def main(argv=None):
     if plot_path == "none":
         plot_path = None
     print(f"# rho_dt benchmark: {a.n} points, {a.runs} runs, load {os.getloadavg()}, {platform.processor()}")
-    print(f"# jax {jax.__version__}, devices {jax.devices()}; default quadrature setting "
-          f"(n_tau, n_phi, n_fill) = {(impl.N_TAU, impl.N_PHI, impl.N_FILL)}")
-    print("# Quadrature rows are timed on the full-domain batch (theta in [0, 89.5] deg), table rows on the batch "
-          "inside the table domain (theta <= 75 deg); the cost per point of either does not depend on where the "
-          "points lie. 'table, cos concrete': time per (m, eta) point at one fixed direction (45 deg). "
-          "'full domain' errors: n/a for the table (theta > 75 deg is outside it).")
+    print(
+        f"# jax {jax.__version__}, devices {jax.devices()}; default quadrature setting "
+        f"(n_tau, n_phi, n_fill) = {(impl.N_TAU, impl.N_PHI, impl.N_FILL)}"
+    )
+    print(
+        "# Quadrature rows are timed on the full-domain batch (theta in [0, 89.5] deg), table rows on the batch "
+        "inside the table domain (theta <= 75 deg); the cost per point of either does not depend on where the "
+        "points lie. 'table, cos concrete': time per (m, eta) point at one fixed direction (45 deg). "
+        "'full domain' errors: n/a for the table (theta > 75 deg is outside it)."
+    )
     print(HEADER)
     rows, best, t_ref, n_ref = run(a.n, a.n_ref, a.n_grazing, a.runs, settings, high, n_table_ref=a.n_table_ref)
     print(f"# reference: {n_ref} points in {t_ref:.1f} s; high setting {high}; load after {os.getloadavg()}")
     if best is None:
         print("# no quadrature setting met 1e-8 on the full domain")
     else:
-        print(f"# fastest quadrature setting meeting 1e-8 on the full domain (float64): "
-              f"{(best['n_tau'], best['n_phi'], best['n_fill'])}, {best['f64'][0]:.3g} us/pt")
+        print(
+            f"# fastest quadrature setting meeting 1e-8 on the full domain (float64): "
+            f"{(best['n_tau'], best['n_phi'], best['n_fill'])}, {best['f64'][0]:.3g} us/pt"
+        )
     _, front = pareto(rows)
     print("#")
-    print("# Time-against-error front inside the table domain (theta <= 75 deg; error = max |value - reference| "
-          "over its reference points, float32 included):")
+    print(
+        "# Time-against-error front inside the table domain (theta <= 75 deg; error = max |value - reference| "
+        "over its reference points, float32 included):"
+    )
     print("#")
     print("| method | setting | dtype | us/pt | max err vs ref |\n|---|---|---|---|---|")
     for q in front:
@@ -321,9 +350,11 @@ def main(argv=None):
         if r["method"].startswith("table"):
             err = max(r["err_tref_f64"], r["err_thigh"])
             meets = err <= 1e-8 and r["f64"][0] <= 10.0
-            print(f"# issue 2 target (1e-8 at <= 10 us/pt), {r['method']}, float64, theta <= 75 deg: "
-                  f"{r['f64'][0]:.3g} us/pt, max error {err:.1e} against the reference and the high setting: "
-                  f"{'MET' if meets else 'NOT met'} (theta > 75 deg: the quadrature).")
+            print(
+                f"# issue 2 target (1e-8 at <= 10 us/pt), {r['method']}, float64, theta <= 75 deg: "
+                f"{r['f64'][0]:.3g} us/pt, max error {err:.1e} against the reference and the high setting: "
+                f"{'MET' if meets else 'NOT met'} (theta > 75 deg: the quadrature)."
+            )
     if plot_path:
         print(f"# front drawn to {os.path.relpath(plot(rows, plot_path), os.path.dirname(os.path.dirname(__file__)))}")
     return rows, best

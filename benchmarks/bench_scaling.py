@@ -50,35 +50,48 @@ def series(n_spectra: int, n_wl: int):
         d = SIZES_UM[i % len(SIZES_UM)]
         if d not in cache:
             cache[d] = np.asarray(predict_spectrum(p, geom, d, "paper"), np.float64)
-        out.append(nf.Measurement(wavelength_nm=wl, values=cache[d], std=np.full(n_wl, 0.002), geometry=geom,
-                                  grain_size_um=d, sample={"synthetic": True}))
+        out.append(
+            nf.Measurement(
+                wavelength_nm=wl,
+                values=cache[d],
+                std=np.full(n_wl, 0.002),
+                geometry=geom,
+                grain_size_um=d,
+                sample={"synthetic": True},
+            )
+        )
     return out
 
 
 def one_point(n_spectra: int, n_wl: int, runs: int, cold_runs: int) -> dict:
-    from naraehon_fit.fit import core as _fit
+    from naraehon_fit.fit import prepare
     from naraehon_fit.fit.options import FitOptions, ModelOptions
+    from naraehon_fit.fit.solve import make_solve
 
     ms = series(n_spectra, n_wl)
     fit = FitOptions(wavelength_nm={"start": 400.0, "stop": 700.0, "step": 300.0 / (n_wl - 1)})
     model = ModelOptions(grain_law="paper")
-    problem = _fit.prepare(ms, model, fit)
+    problem = prepare(ms, model, fit)
     assert problem.wavelength_nm.size == n_wl, problem.wavelength_nm.size
     args = (jnp.asarray(problem.y), jnp.asarray(problem.weight), jnp.zeros((1, problem.param.size)))
     cold = []
     solve = None
     for _ in range(max(1, cold_runs)):
-        solve = _fit._make_solve(problem, fit)  # a new jit: traced and compiled again
+        solve = make_solve(problem, fit)  # a new jit: traced and compiled again
         t = time.perf_counter()
         out = jax.block_until_ready(solve(*args))
         cold.append(time.perf_counter() - t)
     warm = measure(lambda: solve(*args), runs, warmup=0)
-    import optimistix as optx
-
-    ok = int(np.asarray(out["codes"])[0]) == int(optx.RESULTS.successful._value)
-    return {"spectra": n_spectra, "wavelengths": n_wl, "params": problem.param.size,
-            "steps": int(np.asarray(out["steps"])[0]), "converged": ok, "warm": warm,
-            "cold": (statistics.median(cold), min(cold), max(cold), len(cold))}
+    ok = bool(np.asarray(out["succeeded"])[0])
+    return {
+        "spectra": n_spectra,
+        "wavelengths": n_wl,
+        "params": problem.param.size,
+        "steps": int(np.asarray(out["steps"])[0]),
+        "converged": ok,
+        "warm": warm,
+        "cold": (statistics.median(cold), min(cold), max(cold), len(cold)),
+    }
 
 
 def exponent(xs, ts) -> float:
@@ -91,13 +104,20 @@ def exponent(xs, ts) -> float:
 
 
 def table(rows, key) -> list[str]:
-    out = [f"| {key} | parameters | LM steps | converged | warm ms, median (min-max) | ms per step | "
-           "cold s (trace+compile+run), median (min-max) |", "|---|---|---|---|---|---|---|"]
+    out = [
+        (
+            f"| {key} | parameters | LM steps | converged | warm ms, median (min-max) | ms per step | "
+            "cold s (trace+compile+run), median (min-max) |"
+        ),
+        "|---|---|---|---|---|---|---|",
+    ]
     for r in rows:
         w = r["warm"]
         c = r["cold"]
-        out.append(f"| {r[key]} | {r['params']} | {r['steps']} | {'yes' if r['converged'] else 'NO'} | {w.fmt('ms')} | "
-                   f"{w.median * 1e3 / max(r['steps'], 1):.3g} | {c[0]:.3g} ({c[1]:.3g}-{c[2]:.3g}), {c[3]} runs |")
+        out.append(
+            f"| {r[key]} | {r['params']} | {r['steps']} | {'yes' if r['converged'] else 'NO'} | {w.fmt('ms')} | "
+            f"{w.median * 1e3 / max(r['steps'], 1):.3g} | {c[0]:.3g} ({c[1]:.3g}-{c[2]:.3g}), {c[3]} runs |"
+        )
     return out
 
 
@@ -118,8 +138,10 @@ def main(argv=None) -> int:
     cold_runs = a.runs if a.cold_runs is None else a.cold_runs
     ns = [int(x) for x in a.spectra.split(",")]
     nw = [int(x) for x in a.wavelengths.split(",")]
-    print(f"Load average {load()} at the start. SYNTHETIC noise-free data, law 'paper', {a.runs} warm runs and "
-          f"{cold_runs} cold runs per point.")
+    print(
+        f"Load average {load()} at the start. SYNTHETIC noise-free data, law 'paper', {a.runs} warm runs and "
+        f"{cold_runs} cold runs per point."
+    )
     done: dict[tuple[int, int], dict] = {}  # the point the two sweeps share is measured once
 
     def point(n, w):
@@ -143,8 +165,10 @@ def main(argv=None) -> int:
         bw = exponent(xs, [r["warm"].median for r in rows])
         bs = exponent(xs, [r["warm"].median / max(r["steps"], 1) for r in rows])
         bc = exponent(xs, [r["cold"][0] for r in rows])
-        print(f"- growth with the number of {label}: warm fit time ~ {label}^{bw:.2f}, time per LM step ~ "
-              f"{label}^{bs:.2f}, cold (compilation included) ~ {label}^{bc:.2f}")
+        print(
+            f"- growth with the number of {label}: warm fit time ~ {label}^{bw:.2f}, time per LM step ~ "
+            f"{label}^{bs:.2f}, cold (compilation included) ~ {label}^{bc:.2f}"
+        )
     print()
     print(f"Load average {load()} at the end.")
     return 0

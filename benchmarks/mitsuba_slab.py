@@ -14,9 +14,18 @@ import os
 import numpy as np
 
 
-def slab_scene_xml(materials_xml: str, material: str, *, kind: str = "medium", incidence_deg: float = 45.0,
-                   view_deg: float = 0.0, spp: int = 64, size: int = 8, thickness_mm: float = 60.0,
-                   rgb: bool = True) -> str:
+def slab_scene_xml(
+    materials_xml: str,
+    material: str,
+    *,
+    kind: str = "medium",
+    incidence_deg: float = 45.0,
+    view_deg: float = 0.0,
+    spp: int = 64,
+    size: int = 8,
+    thickness_mm: float = 60.0,
+    rgb: bool = True,
+) -> str:
     """A scene XML that includes ``materials_xml`` and puts ``material`` (an id prefix) on the slab."""
     ti = math.radians(incidence_deg)
     to = math.radians(view_deg)

@@ -29,12 +29,13 @@ Both return the reflected fraction 1 - rho_dt (unit normalisation), in float64.
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
 from scipy import integrate
 
-__all__ = ["fresnel", "brdf", "reflected_incident", "reflected_half_vector", "rho_dt_reference"]
+__all__ = ["brdf", "fresnel", "reflected_half_vector", "reflected_incident", "rho_dt_reference"]
 
 _EPS = 1e-14
 
@@ -95,7 +96,7 @@ def _incident_inner(ti: float, theta_o: float, m: float, eta: float, tol: float)
         peak += [math.pi - k * w for k in (0.25, 0.5, 1, 2, 4, 8)]
     pts = [0.0] + _in(kinks + peak, 0.0, math.pi) + [math.pi]
     tot = 0.0
-    for a, b in zip(pts[:-1], pts[1:]):
+    for a, b in itertools.pairwise(pts):
         tot += integrate.quad(integrand, a, b, epsabs=tol * 1e-2, epsrel=tol, limit=400)[0]
     return 2.0 * tot
 
@@ -105,15 +106,20 @@ def reflected_incident(theta_o: float, m: float, eta: float, tol: float = 1e-13)
     crit = [theta_o, math.pi - 3 * theta_o, 3 * theta_o - math.pi, (math.pi - theta_o) / 3, (math.pi + theta_o) / 3]
     crit += [theta_o + k * 2 * m for k in (-8, -4, -2, -1, -0.5, 0.5, 1, 2, 4, 8)]
     pts = [0.0] + _in(crit, 0.0, math.pi / 2) + [math.pi / 2]
+
     # Where a kink curve touches dphi = pi it sweeps through the narrow mirror lobe as sqrt(theta_i - theta*):
     # theta_i = a + (b - a)(1 - cos(pi v))/2 turns those square roots at both ends of a piece into smooth terms.
     def mapped(v, a, b):
-        return 0.5 * math.pi * math.sin(math.pi * v) * (b - a) * _incident_inner(
-            a + 0.5 * (b - a) * (1.0 - math.cos(math.pi * v)), theta_o, m, eta, tol
+        return (
+            0.5
+            * math.pi
+            * math.sin(math.pi * v)
+            * (b - a)
+            * _incident_inner(a + 0.5 * (b - a) * (1.0 - math.cos(math.pi * v)), theta_o, m, eta, tol)
         )
 
     tot = 0.0
-    for a, b in zip(pts[:-1], pts[1:]):
+    for a, b in itertools.pairwise(pts):
         tot += integrate.quad(mapped, 0.0, 1.0, args=(a, b), epsabs=tol * 1e-2, epsrel=tol, limit=400)[0]
     return tot
 
@@ -137,7 +143,7 @@ def _half_vector_inner(alpha: float, c: float, s: float, eta: float) -> float:
                 phis.append(math.acos(u))
     phis = np.array(sorted(phis))
     tot = 0.0
-    for lo, hi in zip(phis[:-1], phis[1:]):
+    for lo, hi in itertools.pairwise(phis):
         if hi - lo <= 0:
             continue
         phi = 0.5 * (hi + lo) + 0.5 * (hi - lo) * _GL_X
@@ -167,7 +173,7 @@ def reflected_half_vector(theta_o: float, m: float, eta: float, tol: float = 1e-
     crit += [math.atan(m * k) for k in (0.25, 0.5, 1, 1.5, 2, 3, 4, 5)]
     pts = [0.0] + _in(crit, 0.0, a_max) + [a_max]
     tot = 0.0
-    for lo, hi in zip(pts[:-1], pts[1:]):
+    for lo, hi in itertools.pairwise(pts):
         tot += integrate.quad(outer, lo, hi, epsabs=tol * 1e-2, epsrel=tol, limit=400)[0]
     return tot
 

@@ -61,32 +61,68 @@ class Module:
 
 REGISTRY: tuple[Module, ...] = (
     Module("rho_dt", "rho_dt: time per point against error (issue 2 §6, issue 7 §2.1)", "benchmarks.bench_rho_dt"),
-    Module("forward", "Forward model: throughput and what skipping saves (issue 7 §2.2, §2.5)",
-           "benchmarks.bench_forward"),
-    Module("fit", "fit-pigment: cold and warm against the start-up floor (issue 4 §6, issue 7 §2.3)",
-           "benchmarks.bench_fit", runs_flag="--repeats"),
-    Module("scipy_baseline", "fit-pigment against the SciPy baseline (issue 4 §6, issue 7 §2.3)",
-           "benchmarks.scipy_baseline", runs_flag="--repeats"),
-    Module("scaling", "Fit time against the number of spectra and of wavelengths (issue 7 §2.6)",
-           "benchmarks.bench_scaling"),
-    Module("posterior", "Posterior: ESS per second, emcee vectorized vs not, NUTS (issue 5, issue 7 §2.4)",
-           "benchmarks.bench_posterior", args=("--compact",), quick=("--smoke", "--compact"),
-           runs_flag="--repeats"),
+    Module(
+        "forward", "Forward model: throughput and what skipping saves (issue 7 §2.2, §2.5)", "benchmarks.bench_forward"
+    ),
+    Module(
+        "fit",
+        "fit-pigment: cold and warm against the start-up floor (issue 4 §6, issue 7 §2.3)",
+        "benchmarks.bench_fit",
+        runs_flag="--repeats",
+    ),
+    Module(
+        "scipy_baseline",
+        "fit-pigment against the SciPy baseline (issue 4 §6, issue 7 §2.3)",
+        "benchmarks.scipy_baseline",
+        runs_flag="--repeats",
+    ),
+    Module(
+        "scaling",
+        "Fit time against the number of spectra and of wavelengths (issue 7 §2.6)",
+        "benchmarks.bench_scaling",
+    ),
+    Module(
+        "posterior",
+        "Posterior: ESS per second, emcee vectorized vs not, NUTS (issue 5, issue 7 §2.4)",
+        "benchmarks.bench_posterior",
+        args=("--compact",),
+        quick=("--smoke", "--compact"),
+        runs_flag="--repeats",
+    ),
     Module("export", "export", "benchmarks.bench_export"),
-    Module("stress", "stress", "benchmarks.stress", quick=("--scale", "0.002"),
-           runs_flag=None, timeout_s=4 * 3600.0, default=False),
-    Module("mitsuba", "Mitsuba 3 path tracing against the dipole (accuracy, not timing)", "benchmarks.bench_export",
-           args=("--mitsuba-table", "--spp", "512", "--size", "16"),
-           quick=("--mitsuba-table", "--spp", "4", "--size", "4"), runs_flag=None, default=False),
-    Module("sbc", "Simulation-based calibration of the posterior (accuracy, not timing)", "benchmarks.sbc",
-           quick=("--datasets", "2", "--max-steps", "400"), runs_flag=None, default=False),
+    Module(
+        "stress",
+        "stress",
+        "benchmarks.stress",
+        quick=("--scale", "0.002"),
+        runs_flag=None,
+        timeout_s=4 * 3600.0,
+        default=False,
+    ),
+    Module(
+        "mitsuba",
+        "Mitsuba 3 path tracing against the dipole (accuracy, not timing)",
+        "benchmarks.bench_export",
+        args=("--mitsuba-table", "--spp", "512", "--size", "16"),
+        quick=("--mitsuba-table", "--spp", "4", "--size", "4"),
+        runs_flag=None,
+        default=False,
+    ),
+    Module(
+        "sbc",
+        "Simulation-based calibration of the posterior (accuracy, not timing)",
+        "benchmarks.sbc",
+        quick=("--datasets", "2", "--max-steps", "400"),
+        runs_flag=None,
+        default=False,
+    ),
 )
 
 
 # ------------------------------------------------------------------------------------------------- the machine
 def _sh(cmd: list[str]) -> str:
     try:
-        return subprocess.run(cmd, capture_output=True, text=True, timeout=30, cwd=REPO).stdout.strip()
+        return subprocess.run(cmd, capture_output=True, text=True, timeout=30, cwd=REPO, check=False).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         return ""
 
@@ -119,12 +155,14 @@ def _os_name() -> str:
 
 
 def _versions(python: str) -> str:
-    code = ("import importlib.metadata as m\n"
-            "out=[]\n"
-            "for p in ('jax','jaxlib','numpy','scipy','optimistix','equinox'):\n"
-            "    try: out.append(f'{p} {m.version(p)}')\n"
-            "    except Exception: pass\n"
-            "print(', '.join(out))")
+    code = (
+        "import importlib.metadata as m\n"
+        "out=[]\n"
+        "for p in ('jax','jaxlib','numpy','scipy','optimistix','equinox'):\n"
+        "    try: out.append(f'{p} {m.version(p)}')\n"
+        "    except Exception: pass\n"
+        "print(', '.join(out))"
+    )
     v = _sh([python, "-c", code])
     py = _sh([python, "-c", "import platform; print(platform.python_version())"]) or platform.python_version()
     return f"Python {py}, {v}"
@@ -138,19 +176,23 @@ def commit() -> str:
 
 def machine_block(python: str) -> str:
     cores = os.cpu_count()
-    return "\n".join([
-        f"- CPU: {_cpu_model()}, {cores} logical core{'s' if cores != 1 else ''} (`lscpu`)",
-        f"- memory: {_memory_gib()}; OS: {_os_name()}",
-        f"- software: {_versions(python)}",
-        f"- last written by `benchmarks.run`: {_now()}, commit {commit()}, load average {_load()} then",
-        "",
-        "Each section below names its own command, date, commit and load: sections are regenerated one module at "
-        "a time (`python -m benchmarks.run --only NAME`), so they may come from different runs.",
-    ])
+    return "\n".join(
+        [
+            f"- CPU: {_cpu_model()}, {cores} logical core{'s' if cores != 1 else ''} (`lscpu`)",
+            f"- memory: {_memory_gib()}; OS: {_os_name()}",
+            f"- software: {_versions(python)}",
+            f"- last written by `benchmarks.run`: {_now()}, commit {commit()}, load average {_load()} then",
+            "",
+            (
+                "Each section below names its own command, date, commit and load: sections are regenerated one module at "
+                "a time (`python -m benchmarks.run --only NAME`), so they may come from different runs."
+            ),
+        ]
+    )
 
 
 def _now() -> str:
-    return _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    return _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
 
 
 def _load() -> str:
@@ -181,15 +223,15 @@ def command(mod: Module, runs: int, quick: bool) -> list[str]:
     return ["-m", mod.module, *args]
 
 
-def run_module(mod: Module, python: str, runs: int, quick: bool, timeout: float | None = None, *,
-               echo: bool = True) -> Outcome:
+def run_module(
+    mod: Module, python: str, runs: int, quick: bool, timeout: float | None = None, *, echo: bool = True
+) -> Outcome:
     argv = command(mod, runs, quick)
     before = _load()
     t0 = time.perf_counter()
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     # stdout is the section (captured); stderr is the module's progress: shown live and kept for the report.
-    p = subprocess.Popen([python, *argv], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                         env=env)
+    p = subprocess.Popen([python, *argv], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     err_lines: list[str] = []
 
     def pump():
@@ -200,8 +242,10 @@ def run_module(mod: Module, python: str, runs: int, quick: bool, timeout: float 
                 sys.stderr.flush()
 
     out_chunks: list[str] = []
-    readers = [threading.Thread(target=pump, daemon=True),
-               threading.Thread(target=lambda: out_chunks.append(p.stdout.read()), daemon=True)]
+    readers = [
+        threading.Thread(target=pump, daemon=True),
+        threading.Thread(target=lambda: out_chunks.append(p.stdout.read()), daemon=True),
+    ]
     for r in readers:
         r.start()
     try:
@@ -213,8 +257,9 @@ def run_module(mod: Module, python: str, runs: int, quick: bool, timeout: float 
         err_lines.append("\n(timed out)")
     for r in readers:
         r.join(timeout=10)
-    return Outcome(mod, argv, rc, "".join(out_chunks), "".join(err_lines), time.perf_counter() - t0, before, _load(),
-                   quick)
+    return Outcome(
+        mod, argv, rc, "".join(out_chunks), "".join(err_lines), time.perf_counter() - t0, before, _load(), quick
+    )
 
 
 def _render_stdout(text: str) -> str:
@@ -238,13 +283,17 @@ def _render_stdout(text: str) -> str:
 
 def section_body(o: Outcome, commit_id: str) -> str:
     status = "exit 0" if o.rc == 0 else ("TIMED OUT" if o.rc is None else f"exit {o.rc}")
-    head = (f"_Generated by `python {' '.join(o.argv)}` (`python -m benchmarks.run --only {o.module.name}`) on "
-            f"{_now()}, commit {commit_id}, load average {o.load_before} before and {o.load_after} after, "
-            f"{o.seconds:.0f} s wall, {status}._")
+    head = (
+        f"_Generated by `python {' '.join(o.argv)}` (`python -m benchmarks.run --only {o.module.name}`) on "
+        f"{_now()}, commit {commit_id}, load average {o.load_before} before and {o.load_after} after, "
+        f"{o.seconds:.0f} s wall, {status}._"
+    )
     parts = [head]
     if o.quick:
-        parts.append("**QUICK RUN (smoke sizes, `--quick`): these numbers only prove that the benchmark runs; they "
-                     "are not figures of the project.**")
+        parts.append(
+            "**QUICK RUN (smoke sizes, `--quick`): these numbers only prove that the benchmark runs; they "
+            "are not figures of the project.**"
+        )
     body = _render_stdout(o.stdout)
     if body:
         parts.append(body)
@@ -267,13 +316,13 @@ def replace_block(text: str, name: str, title: str, body: str) -> str:
     ``## name`` (or ``## title``), else appended as a new section."""
     begin, end = _markers(name)
     block = f"{begin}\n{body.strip()}\n{end}"
-    pat = re.compile(re.escape(begin) + r".*?" + re.escape(end), re.S)
+    pat = re.compile(re.escape(begin) + r".*?" + re.escape(end), re.DOTALL)
     if pat.search(text):
         return pat.sub(lambda _: block, text, count=1)
     heads = [re.escape(name), re.escape(title)]
-    m = re.search(r"^## (?:" + "|".join(heads) + r")[ \t]*$", text, re.M | re.I)
+    m = re.search(r"^## (?:" + "|".join(heads) + r")[ \t]*$", text, re.MULTILINE | re.IGNORECASE)
     if m:
-        return text[: m.end()] + "\n\n" + block + "\n" + text[m.end():]
+        return text[: m.end()] + "\n\n" + block + "\n" + text[m.end() :]
     return text.rstrip() + f"\n\n## {title}\n\n{block}\n"
 
 
@@ -292,7 +341,7 @@ def update_file(path: pathlib.Path, outcomes: list[Outcome], python: str) -> Non
     begin, _ = _markers("machine")
     if begin not in text:
         # the machine block goes right after the title paragraph
-        first_section = re.search(r"^## ", text, re.M)
+        first_section = re.search(r"^## ", text, re.MULTILINE)
         cut = first_section.start() if first_section else len(text)
         text = text[:cut].rstrip() + f"\n\n## Machine\n\n{begin}\n<!-- end generated: machine -->\n\n" + text[cut:]
     text = replace_block(text, "machine", "Machine", machine_block(python))
@@ -344,8 +393,9 @@ def main(argv=None) -> int:
     for mod in mods:
         print(f"[benchmarks.run] {mod.name}: python {' '.join(command(mod, a.runs, a.quick))}", flush=True)
         o = run_module(mod, a.python, a.runs, a.quick, a.timeout)
-        print(f"[benchmarks.run] {mod.name}: {'ok' if o.rc == 0 else f'FAILED ({o.rc})'} in {o.seconds:.0f} s",
-              flush=True)
+        print(
+            f"[benchmarks.run] {mod.name}: {'ok' if o.rc == 0 else f'FAILED ({o.rc})'} in {o.seconds:.0f} s", flush=True
+        )
         if o.rc != 0:
             failed.append(mod.name)
         # written after every module, so that an interrupted run keeps what it measured

@@ -38,8 +38,10 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=None)
     a = ap.parse_args(argv)
 
-    from naraehon_fit.posterior.sampler import _tau, make_log_posterior, run_emcee
+    from naraehon_fit.posterior.autocorr import integrated_time as _tau
     from naraehon_fit.posterior.cases import small_problem, with_data
+    from naraehon_fit.posterior.density import make_log_posterior
+    from naraehon_fit.posterior.emcee import run_emcee
     from naraehon_fit.posterior.options import PosteriorOptions
     from naraehon_fit.posterior.priors import build_prior
 
@@ -63,15 +65,24 @@ def main(argv=None) -> int:
         flat = x[::thin].reshape(-1, x.shape[-1])
         lo68, hi68, lo95, hi95 = np.percentile(flat, [16, 84, 2.5, 97.5], axis=0)
         rank = (flat < th[None]).mean(axis=0)
-        rows.append({
-            "converged": bool(ch.converged), "steps": int(ch.samples.shape[0]),
-            "in68": ((lo68 <= th) & (th <= hi68)).tolist(), "in95": ((lo95 <= th) & (th <= hi95)).tolist(),
-            "rank": rank.tolist(), "min_ess": float(np.min(x.shape[0] * x.shape[1] / tau)),
-            "max_tau": float(np.max(tau)),
-        })
-        print(f"[{k + 1}/{a.datasets}] converged={ch.converged} steps={ch.samples.shape[0]} "
-              f"cov68={np.mean(rows[-1]['in68']):.2f} cov95={np.mean(rows[-1]['in95']):.2f} "
-              f"({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
+        rows.append(
+            {
+                "converged": bool(ch.converged),
+                "steps": int(ch.samples.shape[0]),
+                "in68": ((lo68 <= th) & (th <= hi68)).tolist(),
+                "in95": ((lo95 <= th) & (th <= hi95)).tolist(),
+                "rank": rank.tolist(),
+                "min_ess": float(np.min(x.shape[0] * x.shape[1] / tau)),
+                "max_tau": float(np.max(tau)),
+            }
+        )
+        print(
+            f"[{k + 1}/{a.datasets}] converged={ch.converged} steps={ch.samples.shape[0]} "
+            f"cov68={np.mean(rows[-1]['in68']):.2f} cov95={np.mean(rows[-1]['in95']):.2f} "
+            f"({time.perf_counter() - t0:.0f} s)",
+            file=sys.stderr,
+            flush=True,
+        )
     in68 = np.array([r["in68"] for r in rows])
     in95 = np.array([r["in95"] for r in rows])
     ranks = np.array([r["rank"] for r in rows])
@@ -94,8 +105,12 @@ def main(argv=None) -> int:
         "coverage95_per_parameter": in95.mean(axis=0).tolist(),
         "rank_histograms_5_bins": hist,
         "wall_s": time.perf_counter() - t0,
-        "machine": {"platform": platform.platform(), "cpus": os.cpu_count(), "python": platform.python_version(),
-                    "load_average_end": os.getloadavg()},
+        "machine": {
+            "platform": platform.platform(),
+            "cpus": os.cpu_count(),
+            "python": platform.python_version(),
+            "load_average_end": os.getloadavg(),
+        },
         "rows": rows,
     }
     text = json.dumps(out, indent=1)

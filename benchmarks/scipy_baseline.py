@@ -31,7 +31,6 @@ import time
 
 import numpy as np
 
-
 # --- the forward model in NumPy (MODEL.md Eqs. 3-8, the dipole's disk integral) -----------------------------
 
 
@@ -228,7 +227,7 @@ def _problem(smoke: bool):
     import warnings
 
     from naraehon_fit.config import load_config
-    from naraehon_fit.fit.core import prepare
+    from naraehon_fit.fit import prepare
 
     cfg = load_config("configs/gunjo.yaml")
     with warnings.catch_warnings():
@@ -250,7 +249,8 @@ def run(smoke: bool = False, repeats: int = 5) -> dict:
     import jax.numpy as jnp
     from scipy.optimize import least_squares
 
-    from naraehon_fit.fit.core import _start_theta_traced, fit_pigment
+    from naraehon_fit.fit import fit_pigment
+    from naraehon_fit.fit.start import start_theta as _start_theta_traced
 
     cfg, ms, fit, prob = _problem(smoke)
     theta0 = np.asarray(jax.jit(lambda y: _start_theta_traced(prob, fit, y))(jnp.asarray(prob.y)))
@@ -268,8 +268,9 @@ def run(smoke: bool = False, repeats: int = 5) -> dict:
         jax_cost = res.cost
         jax_timings = dict(res.timings)
     # the compiled solve alone (what remains once the program is compiled: a warm, in-process fit)
-    from naraehon_fit.fit import core as _fit
-    solve = _fit._make_solve(prob, fit)
+    from naraehon_fit.fit.solve import make_solve
+
+    solve = make_solve(prob, fit)
     solve_args = (jnp.asarray(prob.y), jnp.asarray(prob.weight), jnp.zeros((1, prob.param.size)))
     jax.block_until_ready(solve(*solve_args))  # compile
     warm_times = []
@@ -280,7 +281,7 @@ def run(smoke: bool = False, repeats: int = 5) -> dict:
     target = jax_cost * (1.0 + 1e-8)
 
     def stats(xs):
-        return ({"median": statistics.median(xs), "min": min(xs), "max": max(xs), "runs": len(xs)} if xs else None)
+        return {"median": statistics.median(xs), "min": min(xs), "max": max(xs), "runs": len(xs)} if xs else None
 
     def scipy_runs(options: dict) -> dict:
         times, reach, cost, nfev, reached = [], [], None, None, None
@@ -289,12 +290,13 @@ def run(smoke: bool = False, repeats: int = 5) -> dict:
 
             def fun(th):
                 r = model.residuals(th)
-                trace.append((time.perf_counter(), 0.5 * float(r @ r)))
+                trace.append((time.perf_counter(), 0.5 * float(r @ r)))  # noqa: B023 (used within this iteration)
                 return r
 
             t = time.perf_counter()
-            sol = least_squares(fun, theta0, jac="2-point", xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=200000,
-                                **options)
+            sol = least_squares(
+                fun, theta0, jac="2-point", xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=200000, **options
+            )
             times.append(time.perf_counter() - t)
             cost, nfev = float(sol.cost), int(sol.nfev)
             hit = next(((tt, c) for tt, c in trace if c <= target), None)
@@ -313,13 +315,15 @@ def run(smoke: bool = False, repeats: int = 5) -> dict:
             "same_final_cost_1e-8": bool(rel <= 1e-8 or reach),
             "speedup": t_scipy / statistics.median(jax_times),
             "speedup_to_same_cost": statistics.median(reach) / statistics.median(jax_times) if reach else None,
-            "speedup_compiled_solve_to_same_cost": (statistics.median(reach) / statistics.median(warm_times)
-                                                    if reach else None),
+            "speedup_compiled_solve_to_same_cost": (
+                statistics.median(reach) / statistics.median(warm_times) if reach else None
+            ),
             # Where SciPy never gets down to the package's cost but the package ends at or below SciPy's: the
             # package's whole compiled solve bounds its time to reach SciPy's final cost from above, so this
             # ratio bounds the compiled solve's speed-up at SciPy's cost from below.
-            "speedup_compiled_solve_to_scipy_cost_at_least": (t_scipy / statistics.median(warm_times)
-                                                              if jax_cost <= cost * (1 + 1e-8) else None),
+            "speedup_compiled_solve_to_scipy_cost_at_least": (
+                t_scipy / statistics.median(warm_times) if jax_cost <= cost * (1 + 1e-8) else None
+            ),
         }
 
     # 'trf' with the default scaling: what the issue names; with x_scale='jac': SciPy's documented remedy for
@@ -330,15 +334,21 @@ def run(smoke: bool = False, repeats: int = 5) -> dict:
         "smoke": smoke,
         "n_parameters": prob.param.size,
         "n_data": prob.n_data,
-        "rho_dt": (f"{prob.rho_dt_method}: " + ("the package's table data (rho_dt_table.npz) evaluated in NumPy by "
-                   "this script" if prob.rho_dt_method == "table" else "this script's own NumPy 48x48 quadrature")),
+        "rho_dt": (
+            f"{prob.rho_dt_method}: "
+            + (
+                "the package's table data (rho_dt_table.npz) evaluated in NumPy by this script"
+                if prob.rho_dt_method == "table"
+                else "this script's own NumPy 48x48 quadrature"
+            )
+        ),
         "fit_solver": fit.solver,
         "numpy_vs_jax_residuals_rel": model_agreement,
-        "jax_fit_s": stats(jax_times) | {"what": "fit_pigment in-process, fresh jit each run: trace + compile + "
-                                                 "solve + covariance"},
+        "jax_fit_s": stats(jax_times)
+        | {"what": "fit_pigment in-process, fresh jit each run: trace + compile + solve + covariance"},
         "jax_fit_timings_last_run": jax_timings,
-        "jax_compiled_solve_s": stats(warm_times) | {"what": "the compiled solve alone (start, every solver, "
-                                                             "residuals and Jacobian at the solution), warm"},
+        "jax_compiled_solve_s": stats(warm_times)
+        | {"what": "the compiled solve alone (start, every solver, residuals and Jacobian at the solution), warm"},
         "jax_cost": jax_cost,
         "scipy_cost": first["cost"],  # 'trf' as it comes (the issue's baseline); every variant below
         "scipy": variants,

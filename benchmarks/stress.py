@@ -157,28 +157,99 @@ def optics_cases() -> list[Case]:
 
     S = _scalar_draw
     return [
-        Case("fresnel_dielectric", optics.fresnel_dielectric, ("cos_theta", "eta"), S("cos_signed", "eta"), 150_000, 65536),
-        Case("beckmann", lambda c, m: optics.beckmann(c, m), ("cos_theta_h", "roughness"), S("cos_signed", "m"), 100_000, 65536),
-        Case("beckmann (paper)", _quiet_paper(lambda c, m: optics.beckmann(c, m, "paper")), ("cos_theta_h", "roughness"),
-             S("cos_signed", "m"), 50_000, 65536),
-        Case("vcavity_shadowing", optics.vcavity_shadowing, ("n_dot_h", "n_dot_o", "n_dot_i", "o_dot_h"), _vcavity_draw,
-             100_000, 65536),
+        Case(
+            "fresnel_dielectric",
+            optics.fresnel_dielectric,
+            ("cos_theta", "eta"),
+            S("cos_signed", "eta"),
+            150_000,
+            65536,
+        ),
+        Case(
+            "beckmann",
+            lambda c, m: optics.beckmann(c, m),
+            ("cos_theta_h", "roughness"),
+            S("cos_signed", "m"),
+            100_000,
+            65536,
+        ),
+        Case(
+            "beckmann (paper)",
+            _quiet_paper(lambda c, m: optics.beckmann(c, m, "paper")),
+            ("cos_theta_h", "roughness"),
+            S("cos_signed", "m"),
+            50_000,
+            65536,
+        ),
+        Case(
+            "vcavity_shadowing",
+            optics.vcavity_shadowing,
+            ("n_dot_h", "n_dot_o", "n_dot_i", "o_dot_h"),
+            _vcavity_draw,
+            100_000,
+            65536,
+        ),
         Case("torrance_sparrow", optics.torrance_sparrow, ("wi", "wo", "roughness", "eta"), _ts_draw, 150_000, 32768),
         Case("rho_dt", optics.rho_dt, ("cos_theta", "roughness", "eta"), S("cos", "m", "eta"), 100_000, 1024),
-        Case("rho_dt (paper)", _quiet_paper(lambda c, m, e: optics.rho_dt(c, m, e, "paper")),
-             ("cos_theta", "roughness", "eta"), S("cos", "m", "eta"), 20_000, 1024),
-        Case("rho_dt (table, traced cos)", lambda c, m, e: optics.rho_dt(c, m, e, method="table"),
-             ("cos_theta", "roughness", "eta"), S("cos_table", "m_table", "eta_table"), 200_000, 4096),
-        *(Case(f"rho_dt (table, fixed {t:g} deg)", lambda m, e, c=math.cos(math.radians(t)): optics.rho_dt_table(c, m, e),
-               ("roughness", "eta"), S("m_table", "eta_table"), 100_000, 16384) for t in (0.0, 45.0, 75.0)),
-        Case("rho_dt_hemispherical_average", optics.rho_dt_hemispherical_average, ("roughness", "eta"), S("m", "eta"),
-             4_000, 64),
-        Case("dipole_profile", optics.dipole_profile, ("r", "sigma_a", "sigma_s_prime", "eta"),
-             S("r", "sigma_a", "sigma_s", "eta"), 150_000, 65536),
-        Case("dipole_disk", optics.dipole_disk, ("radius", "sigma_a", "sigma_s_prime", "eta"),
-             S("radius", "sigma_a", "sigma_s", "eta"), 150_000, 65536),
-        Case("dipole_total", optics.dipole_total, ("sigma_a", "sigma_s_prime", "eta"), S("sigma_a", "sigma_s", "eta"),
-             100_000, 65536),
+        Case(
+            "rho_dt (paper)",
+            _quiet_paper(lambda c, m, e: optics.rho_dt(c, m, e, "paper")),
+            ("cos_theta", "roughness", "eta"),
+            S("cos", "m", "eta"),
+            20_000,
+            1024,
+        ),
+        Case(
+            "rho_dt (table, traced cos)",
+            lambda c, m, e: optics.rho_dt(c, m, e, method="table"),
+            ("cos_theta", "roughness", "eta"),
+            S("cos_table", "m_table", "eta_table"),
+            200_000,
+            4096,
+        ),
+        *(
+            Case(
+                f"rho_dt (table, fixed {t:g} deg)",
+                lambda m, e, c=math.cos(math.radians(t)): optics.rho_dt_table(c, m, e),  # noqa: B008 (binds t)
+                ("roughness", "eta"),
+                S("m_table", "eta_table"),
+                100_000,
+                16384,
+            )
+            for t in (0.0, 45.0, 75.0)
+        ),
+        Case(
+            "rho_dt_hemispherical_average",
+            optics.rho_dt_hemispherical_average,
+            ("roughness", "eta"),
+            S("m", "eta"),
+            4_000,
+            64,
+        ),
+        Case(
+            "dipole_profile",
+            optics.dipole_profile,
+            ("r", "sigma_a", "sigma_s_prime", "eta"),
+            S("r", "sigma_a", "sigma_s", "eta"),
+            150_000,
+            65536,
+        ),
+        Case(
+            "dipole_disk",
+            optics.dipole_disk,
+            ("radius", "sigma_a", "sigma_s_prime", "eta"),
+            S("radius", "sigma_a", "sigma_s", "eta"),
+            150_000,
+            65536,
+        ),
+        Case(
+            "dipole_total",
+            optics.dipole_total,
+            ("sigma_a", "sigma_s_prime", "eta"),
+            S("sigma_a", "sigma_s", "eta"),
+            100_000,
+            65536,
+        ),
         Case("total_from_albedo", optics.total_from_albedo, ("alpha", "eta"), S("albedo", "eta"), 100_000, 65536),
         Case("albedo_from_total", optics.albedo_from_total, ("total", "eta"), S("total", "eta"), 100_000, 16384),
         Case("diffuse_fresnel_reflectance", optics.diffuse_fresnel_reflectance, ("eta",), S("eta"), 50_000, 65536),
@@ -211,22 +282,41 @@ def reflectance_cases() -> list[Case]:
 
     out = []
     for g in stress_geometries():
+
         def fn(sa, ss, eta, m, dark, g=g):
             return nf.reflectance_factor(g, sa, ss, eta, m, darkening=dark)
 
-        label = (f"reflectance_factor {g.kind[:5]} {g.incidence_deg:.10g}/{g.view_deg:.10g}/{g.azimuth_deg:g} deg, "
-                 f"spot {g.spot_radius_mm if g.spot_radius_mm is not None else 'wide'}")
-        out.append(Case(label, fn, ("sigma_a", "sigma_s_prime", "eta", "roughness", "darkening"),
-                        _scalar_draw("sigma_a", "sigma_s", "eta", "m", "darkening"), 6_000, 1024))
+        label = (
+            f"reflectance_factor {g.kind[:5]} {g.incidence_deg:.10g}/{g.view_deg:.10g}/{g.azimuth_deg:g} deg, "
+            f"spot {g.spot_radius_mm if g.spot_radius_mm is not None else 'wide'}"
+        )
+        out.append(
+            Case(
+                label,
+                fn,
+                ("sigma_a", "sigma_s_prime", "eta", "roughness", "darkening"),
+                _scalar_draw("sigma_a", "sigma_s", "eta", "m", "darkening"),
+                6_000,
+                1024,
+            )
+        )
     # the fits' path: rho_dt from the table (model.rho_dt: auto), at geometries inside its domain, eta in [1, 3]
     for g in (nf.Geometry(45.0, 0.0, 180.0, 0.5), nf.Geometry(60.0, 45.0, 90.0, None)):
+
         def fn_t(sa, ss, eta, m, dark, g=g):
             return nf.reflectance_factor(g, sa, ss, eta, m, darkening=dark, rho_dt_method="table")
 
-        out.append(Case(f"reflectance_factor (rho_dt table) bidir {g.incidence_deg:g}/{g.view_deg:g}/{g.azimuth_deg:g} "
-                        f"deg, spot {g.spot_radius_mm if g.spot_radius_mm is not None else 'wide'}", fn_t,
-                        ("sigma_a", "sigma_s_prime", "eta", "roughness", "darkening"),
-                        _scalar_draw("sigma_a", "sigma_s", "eta_table", "m_table", "darkening"), 20_000, 4096))
+        out.append(
+            Case(
+                f"reflectance_factor (rho_dt table) bidir {g.incidence_deg:g}/{g.view_deg:g}/{g.azimuth_deg:g} "
+                f"deg, spot {g.spot_radius_mm if g.spot_radius_mm is not None else 'wide'}",
+                fn_t,
+                ("sigma_a", "sigma_s_prime", "eta", "roughness", "darkening"),
+                _scalar_draw("sigma_a", "sigma_s", "eta_table", "m_table", "darkening"),
+                20_000,
+                4096,
+            )
+        )
     return out
 
 
@@ -328,13 +418,28 @@ def run_case(case: Case, n: int, seed: int) -> SweepResult:
         e = np.where(s >= REL_FLOOR, np.abs(b - a) / np.maximum(s, REL_FLOOR), np.abs(b - a))
         gerr = max(gerr, float(np.max(np.where(ok, e, 0.0), initial=0.0)))
     return SweepResult(
-        case.name, case.args, n, nonfinite, bad_points, float(err.max(initial=0.0)),
-        float(np.percentile(err, 99)) if n else 0.0, gerr, worst, bool(dtype_ok), time.perf_counter() - t0,
+        case.name,
+        case.args,
+        n,
+        nonfinite,
+        bad_points,
+        float(err.max(initial=0.0)),
+        float(np.percentile(err, 99)) if n else 0.0,
+        gerr,
+        worst,
+        bool(dtype_ok),
+        time.perf_counter() - t0,
     )
 
 
-def sweep(scale: float = 1.0, seed: int = 0, *, include_reflectance: bool = True, only: str | None = None,
-          progress: Callable[[str], None] | None = None) -> list[SweepResult]:
+def sweep(
+    scale: float = 1.0,
+    seed: int = 0,
+    *,
+    include_reflectance: bool = True,
+    only: str | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> list[SweepResult]:
     """Run every case (or those whose name contains ``only``) with ``max(16, round(scale * n_full))`` points
     per dtype."""
     say = progress or (lambda s: None)
@@ -343,9 +448,11 @@ def sweep(scale: float = 1.0, seed: int = 0, *, include_reflectance: bool = True
         cases = [c for c in cases if only in c.name]
     results = []
     for case in cases:
-        n = max(16, int(round(scale * case.n_full)))
+        n = max(16, round(scale * case.n_full))
         r = run_case(case, n, seed)
-        say(f"{case.name}: {n} points, {r.seconds:.1f} s, non-finite {sum(sum(c.values()) for c in r.nonfinite.values())}")
+        say(
+            f"{case.name}: {n} points, {r.seconds:.1f} s, non-finite {sum(sum(c.values()) for c in r.nonfinite.values())}"
+        )
         results.append(r)
     return results
 
@@ -374,9 +481,16 @@ def _synthetic_series(geometry, sizes_um=ADV_SIZES_UM, grid=ADV_GRID, rel_noise=
     for d in sizes_um:
         v = np.asarray(predict_spectrum(p, geometry, d, "paper"), np.float64)
         std = 0.002 + rel_noise * np.abs(v)
-        out.append(nf.Measurement(wavelength_nm=wl, values=v + rng.normal(0.0, 1.0, v.shape) * std, std=std,
-                                  geometry=geometry, grain_size_um=d,
-                                  sample={"synthetic": True, "generator": "benchmarks.stress._synthetic_series"}))
+        out.append(
+            nf.Measurement(
+                wavelength_nm=wl,
+                values=v + rng.normal(0.0, 1.0, v.shape) * std,
+                std=std,
+                geometry=geometry,
+                grain_size_um=d,
+                sample={"synthetic": True, "generator": "benchmarks.stress._synthetic_series"},
+            )
+        )
     return out
 
 
@@ -409,24 +523,42 @@ def adversarial_cases(grid=ADV_GRID) -> list[tuple[str, list, Any, Any]]:
     fit = FitOptions(wavelength_nm={"start": grid[0], "stop": grid[1], "step": grid[2]})
     paper = ModelOptions(grain_law="paper")
     rng = np.random.default_rng(7)
-    huge = [_replace(m, values=m.values + rng.normal(0.0, 1.0, m.values.shape), std=np.ones_like(m.values))
-            for m in base]
-    single_wl = [nf.Measurement(wavelength_nm=np.array([550.0]), values=np.array([0.3]), std=np.array([0.003]),
-                                geometry=geom, grain_size_um=d) for d in ADV_SIZES_UM]
+    huge = [
+        _replace(m, values=m.values + rng.normal(0.0, 1.0, m.values.shape), std=np.ones_like(m.values)) for m in base
+    ]
+    single_wl = [
+        nf.Measurement(
+            wavelength_nm=np.array([550.0]),
+            values=np.array([0.3]),
+            std=np.array([0.003]),
+            geometry=geom,
+            grain_size_um=d,
+        )
+        for d in ADV_SIZES_UM
+    ]
     fit_one_wl = FitOptions(wavelength_nm={"start": 550.0, "stop": 555.0, "step": 10.0})
     grazing = nf.Geometry(89.9, 0.0, 180.0, 0.5)
     cases = [
         ("all-zero spectra", [_replace(m, values=np.zeros_like(m.values)) for m in base], paper, fit),
         ("saturated spectra (all 1)", [_replace(m, values=np.ones_like(m.values)) for m in base], paper, fit),
         ("single wavelength (default basis)", single_wl, paper, fit_one_wl),
-        ("single wavelength (grid basis)", single_wl, paper.model_copy(update={"scattering_basis": "grid"}), fit_one_wl),
+        (
+            "single wavelength (grid basis)",
+            single_wl,
+            paper.model_copy(update={"scattering_basis": "grid"}),
+            fit_one_wl,
+        ),
         ("one grain only", base[:1], paper, fit),
         ("one grain only, law 'scattering'", base[:1], ModelOptions(grain_law="scattering"), fit),
         ("duplicate spectra", [base[0], base[0], base[1], base[1]], paper, fit),
         ("huge noise (std 1)", huge, paper, fit),
         ("geometry at 89.9 deg", _synthetic_series(grazing, grid=grid), paper, fit),
-        ("NaN in the data", [_replace(base[0], values=np.where(np.arange(base[0].values.size) == 2, np.nan,
-                                                               base[0].values)), base[1]], paper, fit),
+        (
+            "NaN in the data",
+            [_replace(base[0], values=np.where(np.arange(base[0].values.size) == 2, np.nan, base[0].values)), base[1]],
+            paper,
+            fit,
+        ),
     ]
     assert tuple(c[0] for c in cases) == ADVERSARIAL_NAMES
     return cases
@@ -476,12 +608,14 @@ def run_fit_case(name, measurements, model, fit) -> FitOutcome:
         return FitOutcome(name, "FitFailed", f"status: {e.status}", clear, time.perf_counter() - t0)
     except InputError as e:
         return FitOutcome(name, "InputError", str(e), bool(str(e)), time.perf_counter() - t0)
-    except Exception as e:  # anything else is not a clear status
+    except Exception as e:  # noqa: BLE001 (anything else is not a clear status: the sweep reports it)
         return FitOutcome(name, f"DEFECT: {type(e).__name__}", str(e)[:300], False, time.perf_counter() - t0)
     ok, problems = check_result(res)
     und = res.undetermined()
-    detail = (f"{res.solver['status']}, {res.solver['steps']} steps, cost {res.cost:.4g}, rank "
-              f"{res.solver['rank']}/{res.n_params}" + (f"; undetermined: {', '.join(und)}" if und else ""))
+    detail = (
+        f"{res.solver['status']}, {res.solver['steps']} steps, cost {res.cost:.4g}, rank "
+        f"{res.solver['rank']}/{res.n_params}" + (f"; undetermined: {', '.join(und)}" if und else "")
+    )
     if not ok:
         return FitOutcome(name, "DEFECT: converged with bad numbers", problems, False, time.perf_counter() - t0)
     return FitOutcome(name, "converged", detail, True, time.perf_counter() - t0)
@@ -506,27 +640,36 @@ def markdown(results: Sequence[SweepResult], fits: Sequence[FitOutcome] | None, 
     n_points = sum(r.n for r in results)
     bad = total_nonfinite(results)
     lines = [
-        f"Sweep: {n_points:,} points per dtype ({2 * n_points:,} evaluations with gradients, float32 and float64) "
-        f"over the domain of issue 2 §5, {len(results)} functions/geometries, {seconds:.0f} s wall.",
+        (
+            f"Sweep: {n_points:,} points per dtype ({2 * n_points:,} evaluations with gradients, float32 and float64) "
+            f"over the domain of issue 2 §5, {len(results)} functions/geometries, {seconds:.0f} s wall."
+        ),
         "",
         f"**Non-finite values or gradients: {bad}** (target 0).",
         "",
-        "| function | points | non-finite f64 (value; grads) | non-finite f32 (value; grads) | max f32 err | "
-        "99th pct f32 err | max f32 grad err | dtype kept |",
+        (
+            "| function | points | non-finite f64 (value; grads) | non-finite f32 (value; grads) | max f32 err | "
+            "99th pct f32 err | max f32 grad err | dtype kept |"
+        ),
         "|---|---|---|---|---|---|---|---|",
     ]
     for r in results:
+
         def nf_(d):
-            c = r.nonfinite[d]
+            c = r.nonfinite[d]  # noqa: B023 (used within this iteration)
             return f"{c['value']}; {sum(v for k, v in c.items() if k != 'value')}"
 
-        lines.append(f"| {_cell(r.name)} | {r.n:,} | {nf_('float64')} | {nf_('float32')} | {r.max_err:.1e} | "
-                     f"{r.p99_err:.1e} | {r.max_grad_err:.1e} | {'yes' if r.dtype_ok else 'NO'} |")
+        lines.append(
+            f"| {_cell(r.name)} | {r.n:,} | {nf_('float64')} | {nf_('float32')} | {r.max_err:.1e} | "
+            f"{r.p99_err:.1e} | {r.max_grad_err:.1e} | {'yes' if r.dtype_ok else 'NO'} |"
+        )
     lines += [
         "",
-        "Errors: float32 against float64 at the same (float32-rounded) inputs, relative where |float64| >= 1e-30, "
-        "absolute below. Large float32 errors sit where the function itself is ill-conditioned or leaves the "
-        "float32 range (e.g. exp(-tan^2/m^2) at m = 1e-4, R_d at r = 1e6 mm underflowing); the worst points:",
+        (
+            "Errors: float32 against float64 at the same (float32-rounded) inputs, relative where |float64| >= 1e-30, "
+            "absolute below. Large float32 errors sit where the function itself is ill-conditioned or leaves the "
+            "float32 range (e.g. exp(-tan^2/m^2) at m = 1e-4, R_d at r = 1e6 mm underflowing); the worst points:"
+        ),
         "",
     ]
     for r in results:
@@ -539,9 +682,11 @@ def markdown(results: Sequence[SweepResult], fits: Sequence[FitOutcome] | None, 
     if fits is not None:
         lines += [
             "",
-            f"Adversarial fits (SYNTHETIC data from `naraehon_fit.spectra.synth`'s artificial-gunjo truth through "
-            f"`predict_spectrum`, {int((ADV_GRID[1] - ADV_GRID[0]) / ADV_GRID[2]) + 1} wavelengths, law 'paper' "
-            f"unless named): **{sum(not f.clear for f in fits)} without a clear status** (target 0).",
+            (
+                f"Adversarial fits (SYNTHETIC data from `naraehon_fit.spectra.synth`'s artificial-gunjo truth through "
+                f"`predict_spectrum`, {int((ADV_GRID[1] - ADV_GRID[0]) / ADV_GRID[2]) + 1} wavelengths, law 'paper' "
+                f"unless named): **{sum(not f.clear for f in fits)} without a clear status** (target 0)."
+            ),
             "",
             "| case | outcome | detail | s |",
             "|---|---|---|---|",

@@ -20,22 +20,27 @@ from naraehon_fit.physics.grains import (
     grain_size_um as grain_size_um,
     roughness_from_grain as roughness_from_grain,
 )
+from naraehon_fit.errors import (
+    FitFailed as FitFailed,
+    InputError as InputError,
+    InputWarning as InputWarning,
+    NaraehonError as NaraehonError,
+)
 from naraehon_fit.spectra.measurement import Measurement as Measurement, Provenance as Provenance
-from naraehon_fit.spectra.readers import InputWarning as InputWarning, read_measurement as read_measurement
+from naraehon_fit.spectra.readers import read_measurement as read_measurement
 from naraehon_fit.config import Config as Config, load_config as load_config
-from naraehon_fit.posterior.sampler import PosteriorResult as PosteriorResult, sample_posterior as sample_posterior
+from naraehon_fit.posterior import PosteriorResult as PosteriorResult, sample_posterior as sample_posterior
 from naraehon_fit.posterior.options import PosteriorOptions as PosteriorOptions
 from naraehon_fit.physics.reflectance import reflectance_components as reflectance_components, reflectance_factor as reflectance_factor
-from naraehon_fit.fit.core import (
-    FitFailed as FitFailed,
+from naraehon_fit.fit import (
     FitResult as FitResult,
     compare_laws as compare_laws,
     fit_pigment as fit_pigment,
 )
 from naraehon_fit.fit.predict import FittedModel as FittedModel, load_fit as load_fit, predict as predict
 from naraehon_fit.fit.options import FitOptions as FitOptions, ModelOptions as ModelOptions
-from naraehon_fit.posterior.sampler import write_corner as write_corner
-from naraehon_fit.outputs.report import delta_e2000 as delta_e2000
+from naraehon_fit.posterior import write_corner as write_corner
+from naraehon_fit.outputs.colour import delta_e2000 as delta_e2000
 from naraehon_fit.outputs.save import export as export, save_fit as save_fit
 
 __version__ = "0.1.0"

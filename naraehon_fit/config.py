@@ -12,30 +12,32 @@ measurements; a key given in a measurement wins.
 
 from __future__ import annotations
 
-import hashlib
 import os
 import pathlib
+import typing
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator
+import yaml
+from pydantic import BaseModel, Field, PrivateAttr, ValidationError, field_validator
 
 from naraehon_fit.errors import InputError
-from naraehon_fit.physics.geometry import Geometry
-from naraehon_fit.spectra.measurement import Measurement
+from naraehon_fit.files import sha256_bytes
 from naraehon_fit.fit.options import FitOptions, ModelOptions
+from naraehon_fit.physics.geometry import Geometry
+from naraehon_fit.physics.grains import grain_size_table
 from naraehon_fit.posterior.options import PosteriorOptions
+from naraehon_fit.spectra.counts import CountsNoise
+from naraehon_fit.spectra.measurement import Measurement
+from naraehon_fit.spectra.readers import FORMATS, read_measurement
+from naraehon_fit.strict import StrictModel
 
-__all__ = ["Config", "MeasurementEntry", "GeometrySpec", "NoiseSpec", "load_config", "ENV_DATA_ROOT"]
+__all__ = ["ENV_DATA_ROOT", "Config", "GeometrySpec", "MeasurementEntry", "NoiseSpec", "load_config"]
 
 ENV_DATA_ROOT = "NARAEHON_DATA"
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-class GeometrySpec(_Strict):
+class GeometrySpec(StrictModel):
     """Geometry as written in a config (degrees, mm); see :class:`naraehon_fit.Geometry`."""
 
     incidence_deg: float = Field(ge=0.0, lt=90.0)
@@ -48,8 +50,8 @@ class GeometrySpec(_Strict):
         return Geometry(**self.model_dump())
 
 
-class NoiseSpec(_Strict):
-    """Counts noise model of the spectrometer (see :class:`naraehon_fit.spectra.readers.CountsNoise`)."""
+class NoiseSpec(StrictModel):
+    """Counts noise model of the spectrometer (see :class:`naraehon_fit.spectra.counts.CountsNoise`)."""
 
     gain_e_per_count: float = Field(gt=0.0)
     read_noise_counts: float = Field(ge=0.0)
@@ -57,9 +59,10 @@ class NoiseSpec(_Strict):
 
 
 _FORMAT = Literal["csv", "tsv", "oceanview", "spectrasuite", "json"]
+assert set(typing.get_args(_FORMAT)) == set(FORMATS)  # the config accepts what the readers read
 
 
-class _EntryFields(_Strict):
+class _EntryFields(StrictModel):
     file: str | None = None
     format: _FORMAT | None = None
     column: str | None = None
@@ -98,7 +101,7 @@ class MeasurementEntry(_EntryFields):
         return v
 
 
-class Config(_Strict):
+class Config(StrictModel):
     """A pigment's fit: what was measured, the model's options and the fit's."""
 
     pigment: str
@@ -180,78 +183,82 @@ class Config(_Strict):
 
         ``resample=True`` puts each on the fit grid (linear interpolation, never extrapolating). Held-out
         measurements (``hold_out: true``, for checking a prediction) are left out unless ``include_held_out``."""
-        from naraehon_fit.physics.grains import grain_size_table
-        from naraehon_fit.spectra.readers import CountsNoise, read_measurement
-
-        fr = self.fit_range_nm()
         out = []
-        for i, _ in enumerate(self.measurements):
-            e = self.entry(i)
-            if e["hold_out"] and not include_held_out:
+        for i in range(len(self.measurements)):
+            if self.entry(i)["hold_out"] and not include_held_out:
                 continue
-            if e["file"] is None:
-                raise InputError("no file: give file here or under defaults", **self._where("measurements", i))
-            is_json = e["format"] == "json" or (e["format"] is None and str(e["file"]).lower().endswith(".json"))
-            if e["geometry"] is None and not is_json:
-                raise InputError(
-                    "no geometry: give geometry (incidence_deg, view_deg, azimuth_deg, spot_radius_mm, kind) "
-                    "here or under defaults",
-                    **self._where("measurements", i),
-                )
-            size = e["grain_size_um"]
-            if size is None:
-                if e["grain"] is None:
-                    raise InputError(
-                        "give grain (a Table 1 grain number) or grain_size_um (µm)", **self._where("measurements", i)
-                    )
-                table = grain_size_table()
-                if e["grain"] not in table:
-                    known = ", ".join(f"#{g}" for g in sorted(table))
-                    raise InputError(
-                        f"grain #{e['grain']} has no mean size in Table 1 (known: {known}); give grain_size_um "
-                        f"(µm) for measurement {i} ({e['file']})",
-                        **self._where("measurements", i, "grain"),
-                    )
-                size = table[e["grain"]]
-            sample = {"pigment": self.pigment, **(e["sample"] or {})}
-            if e["label"]:
-                sample["label"] = e["label"]
-            if e["grain_size_note"]:
-                sample["grain_size_note"] = e["grain_size_note"]
-            sample["hold_out"] = bool(e["hold_out"])
-            sample["config_index"] = i
-            wr = e["white_reflectance"]
-            if isinstance(wr, str):
-                wr = str(self.resolve(wr))
-            try:
-                m = read_measurement(
-                    self.resolve(e["file"]),
-                    e["format"],
-                    column=e["column"],
-                    wavelength_column=e["wavelength_column"],
-                    std_column=e["std_column"],
-                    unit=e["unit"],
-                    wavelength_unit=e["wavelength_unit"],
-                    wavelength_overlap=e["wavelength_overlap"] or "error",
-                    dark=None if e["dark"] is None else self.resolve(e["dark"]),
-                    white=None if e["white"] is None else self.resolve(e["white"]),
-                    white_reflectance=wr,
-                    white_reflectance_column=e["white_reflectance_column"],
-                    noise=None if e["noise"] is None else CountsNoise(**e["noise"].model_dump()),
-                    geometry=None if e["geometry"] is None else e["geometry"].to_geometry(),
-                    grain=e["grain"],
-                    grain_size_um=float(size),
-                    sample=sample,
-                    fit_range_nm=fr,
-                )
-            except InputError as err:
-                new = InputError(f"{err} [measurement {i} of config {self._path}]")
-                new.file, new.line, new.key = err.file, err.line, err.key
-                raise new from None
-            if resample:
-                m = m.resample(self.fit_wavelengths_nm())
-            out.append(m)
+            m = self._read(i)
+            out.append(m.resample(self.fit_wavelengths_nm()) if resample else m)
         return out
+
+    def _read(self, i: int) -> Measurement:
+        """Measurement ``i``, read; its reader's InputError names the config and the measurement too."""
+        e = self.entry(i)
+        if e["file"] is None:
+            raise InputError("no file: give file here or under defaults", **self._where("measurements", i))
+        is_json = e["format"] == "json" or (e["format"] is None and str(e["file"]).lower().endswith(".json"))
+        if e["geometry"] is None and not is_json:
+            raise InputError(
+                "no geometry: give geometry (incidence_deg, view_deg, azimuth_deg, spot_radius_mm, kind) "
+                "here or under defaults",
+                **self._where("measurements", i),
+            )
+        size = self._grain_size_um(i, e)
+        wr = e["white_reflectance"]
+        try:
+            return read_measurement(
+                self.resolve(e["file"]),
+                e["format"],
+                column=e["column"],
+                wavelength_column=e["wavelength_column"],
+                std_column=e["std_column"],
+                unit=e["unit"],
+                wavelength_unit=e["wavelength_unit"],
+                wavelength_overlap=e["wavelength_overlap"] or "error",
+                dark=None if e["dark"] is None else self.resolve(e["dark"]),
+                white=None if e["white"] is None else self.resolve(e["white"]),
+                white_reflectance=str(self.resolve(wr)) if isinstance(wr, str) else wr,
+                white_reflectance_column=e["white_reflectance_column"],
+                noise=None if e["noise"] is None else CountsNoise(**e["noise"].model_dump()),
+                geometry=None if e["geometry"] is None else e["geometry"].to_geometry(),
+                grain=e["grain"],
+                grain_size_um=size,
+                sample=self._sample(i, e),
+                fit_range_nm=self.fit_range_nm(),
+            )
+        except InputError as err:
+            new = InputError(f"{err} [measurement {i} of config {self._path}]")
+            new.file, new.line, new.key = err.file, err.line, err.key
+            raise new from None
+
+    def _grain_size_um(self, i: int, e: dict[str, Any]) -> float:
+        """The entry's grain size, µm: given, else Table 1's for its grain number."""
+        if e["grain_size_um"] is not None:
+            return float(e["grain_size_um"])
+        if e["grain"] is None:
+            raise InputError(
+                "give grain (a Table 1 grain number) or grain_size_um (µm)", **self._where("measurements", i)
+            )
+        table = grain_size_table()
+        if e["grain"] not in table:
+            known = ", ".join(f"#{g}" for g in sorted(table))
+            raise InputError(
+                f"grain #{e['grain']} has no mean size in Table 1 (known: {known}); give grain_size_um "
+                f"(µm) for measurement {i} ({e['file']})",
+                **self._where("measurements", i, "grain"),
+            )
+        return float(table[e["grain"]])
+
+    def _sample(self, i: int, e: dict[str, Any]) -> dict[str, Any]:
+        """The sample metadata a measurement records: the pigment, the entry's sample, label, note, index."""
+        sample = {"pigment": self.pigment, **(e["sample"] or {})}
+        if e["label"]:
+            sample["label"] = e["label"]
+        if e["grain_size_note"]:
+            sample["grain_size_note"] = e["grain_size_note"]
+        sample["hold_out"] = bool(e["hold_out"])
+        sample["config_index"] = i
+        return sample
 
 
 def _loc_str(loc) -> str:
@@ -266,8 +273,6 @@ def _loc_str(loc) -> str:
 
 def _node_lines(node, prefix=()) -> dict:
     """Map key paths (tuples) of a composed YAML node tree to 1-based line numbers."""
-    import yaml
-
     out = {prefix: node.start_mark.line + 1}
     if isinstance(node, yaml.MappingNode):
         for k, v in node.value:
@@ -283,56 +288,28 @@ def _node_lines(node, prefix=()) -> dict:
 
 
 def load_config(path: str | os.PathLike, data_root: str | os.PathLike | None = None) -> Config:
-    """Read and validate a config file. Problems are :class:`InputError` naming the file, line and key path.
+    """Read and validate a config file.
 
-    ``data_root`` (the command line's ``--data-root``) overrides ``NARAEHON_DATA``, which overrides the config's
-    ``data_root``."""
-    import yaml
+    **Arguments:**
 
+    - ``path``: the YAML file.
+    - ``data_root``: the folder measurement files are relative to (the command line's ``--data-root``); it
+      overrides ``NARAEHON_DATA``, which overrides the config's ``data_root``.
+
+    **Returns:** the validated :class:`Config`. Problems are :class:`InputError` naming the file, line and key
+    path.
+    """
     p = pathlib.Path(path)
     if not p.is_file():
         raise InputError("config file not found" if not p.exists() else "config path is not a file", file=str(path))
     raw = p.read_bytes()
-    text = raw.decode("utf-8-sig", errors="replace")
-    if not text.strip():
-        raise InputError("config file is empty", file=str(path))
-    try:
-        data = yaml.safe_load(text)
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
-    except yaml.YAMLError as e:
-        mark = getattr(e, "problem_mark", None)
-        raise InputError(
-            f"invalid YAML: {getattr(e, 'problem', None) or e}", file=str(path), line=None if mark is None else mark.line + 1
-        ) from None
-    if not isinstance(data, dict):
-        raise InputError("a config must be a YAML mapping (key: value)", file=str(path))
-    lines = _node_lines(node) if node is not None else {}
+    data, lines = _parse_yaml(raw, str(path))
     try:
         cfg = Config.model_validate(data)
     except ValidationError as e:
-        errors = sorted(e.errors(), key=lambda x: x["type"] != "extra_forbidden")  # unknown keys first
-        err = errors[0]
-        loc = tuple(err["loc"])
-        key = _loc_str(loc)
-        line = None
-        for n in range(len(loc), 0, -1):
-            if loc[:n] in lines:
-                line = lines[loc[:n]]
-                break
-        if err["type"] == "extra_forbidden":
-            parent = loc[:-1]
-            valid = _valid_keys(parent)
-            msg = "unknown key" + (f"; valid keys here are {', '.join(valid)}" if valid else "")
-        else:
-            msg = err["msg"]
-            if "input" in err and err["type"] != "missing":
-                msg += f" (got {err['input']!r})"
-        more = len(e.errors()) - 1
-        if more:
-            msg += f" (and {more} more problem{'s' if more > 1 else ''})"
-        raise InputError(msg, file=str(path), line=line, key=key) from None
+        raise _validation_error(e, str(path), lines) from None
     cfg._path = p.resolve()
-    cfg._sha256 = hashlib.sha256(raw).hexdigest()
+    cfg._sha256 = sha256_bytes(raw)
     cfg._lines = lines
     root = data_root if data_root is not None else os.environ.get(ENV_DATA_ROOT) or None
     if root is not None:
@@ -341,6 +318,43 @@ def load_config(path: str | os.PathLike, data_root: str | os.PathLike | None = N
             src = "--data-root" if data_root is not None else ENV_DATA_ROOT
             raise InputError(f"data root {cfg._root} (from {src}) is not a folder", file=str(path))
     return cfg
+
+
+def _parse_yaml(raw: bytes, file: str) -> tuple[dict, dict]:
+    """The YAML mapping of a config file's bytes, and the line of every key path."""
+    text = raw.decode("utf-8-sig", errors="replace")
+    if not text.strip():
+        raise InputError("config file is empty", file=file)
+    try:
+        data = yaml.safe_load(text)
+        node = yaml.compose(text, Loader=yaml.SafeLoader)
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        raise InputError(
+            f"invalid YAML: {getattr(e, 'problem', None) or e}", file=file, line=None if mark is None else mark.line + 1
+        ) from None
+    if not isinstance(data, dict):
+        raise InputError("a config must be a YAML mapping (key: value)", file=file)
+    return data, (_node_lines(node) if node is not None else {})
+
+
+def _validation_error(e: ValidationError, file: str, lines: dict) -> InputError:
+    """The first problem pydantic found (unknown keys first), with its key path and line."""
+    errors = sorted(e.errors(), key=lambda x: x["type"] != "extra_forbidden")
+    err = errors[0]
+    loc = tuple(err["loc"])
+    line = next((lines[loc[:n]] for n in range(len(loc), 0, -1) if loc[:n] in lines), None)
+    if err["type"] == "extra_forbidden":
+        valid = _valid_keys(loc[:-1])
+        msg = "unknown key" + (f"; valid keys here are {', '.join(valid)}" if valid else "")
+    else:
+        msg = err["msg"]
+        if "input" in err and err["type"] != "missing":
+            msg += f" (got {err['input']!r})"
+    more = len(e.errors()) - 1
+    if more:
+        msg += f" (and {more} more problem{'s' if more > 1 else ''})"
+    return InputError(msg, file=file, line=line, key=_loc_str(loc))
 
 
 def _valid_keys(parent: tuple) -> list[str]:
@@ -360,8 +374,6 @@ def _valid_keys(parent: tuple) -> list[str]:
 
 
 def _model_of(ann):
-    import typing
-
     if isinstance(ann, type) and issubclass(ann, BaseModel):
         return ann
     for a in typing.get_args(ann):

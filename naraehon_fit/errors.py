@@ -1,14 +1,37 @@
-"""Errors that the command line reports to the user (exit status 2) rather than as a crash."""
+"""The package's exceptions and warnings: one public hierarchy (``naraehon_fit.InputError`` and friends).
+
+::
+
+    NaraehonError                 base of every error the package raises on purpose
+    ├── InputError (ValueError)   bad input the user must fix: names the file, line and key (CLI exit status 2)
+    └── FitFailed (RuntimeError)  the least-squares solver did not converge (CLI exit status 1)
+    InputWarning (UserWarning)    input was usable after dropping something
+
+``InputError`` stays a ``ValueError`` and ``FitFailed`` a ``RuntimeError``, so that code catching the built-in
+exceptions keeps working. A posterior that stops at its step cap before converging is not an exception: its
+:class:`~naraehon_fit.PosteriorResult` says so (``converged``) and the command line exits with status 3 after
+writing everything.
+"""
 
 from __future__ import annotations
 
-__all__ = ["InputError"]
+__all__ = ["FitFailed", "InputError", "InputWarning", "NaraehonError"]
 
 
-class InputError(ValueError):
+class NaraehonError(Exception):
+    """Base of the package's errors: ``except naraehon_fit.NaraehonError`` catches every one it raises on purpose."""
+
+
+class InputError(NaraehonError, ValueError):
     """Bad input: a file, line, column, config key or parameter that the user must fix.
 
-    The message names where the problem is (``file``, ``line``, ``key``) and what would be valid."""
+    The message names where the problem is (``file``, ``line``, ``key``) and what would be valid.
+
+    **Arguments:**
+
+    - ``message``: what is wrong and what would be valid.
+    - ``file``, ``line``: where (``line`` 1-based); ``key``: the config key path or option (``measurements[2].colum``).
+    """
 
     def __init__(self, message: str, *, file: str | None = None, line: int | None = None, key: str | None = None):
         where = []
@@ -23,3 +46,22 @@ class InputError(ValueError):
         self.file = file
         self.line = line
         self.key = key
+
+
+class FitFailed(NaraehonError, RuntimeError):
+    """The solver did not converge (CLI exit status 1). Carries the solver's status message.
+
+    **Arguments:**
+
+    - ``message``: what failed.
+    - ``status``: the solver's status message; ``steps``: the steps it took.
+    """
+
+    def __init__(self, message: str, *, status: str = "", steps: int | None = None):
+        super().__init__(message)
+        self.status = status
+        self.steps = steps
+
+
+class InputWarning(UserWarning):
+    """Input was usable after dropping something (empty cells outside the fit range, overlapping bands)."""

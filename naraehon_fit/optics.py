@@ -6,20 +6,20 @@ under ``jit``, ``vmap`` and ``grad``, and keeps float32 inputs in float32.
 """
 
 from naraehon_fit.physics import (
-    albedo_from_total as albedo_from_total,
-    beckmann as beckmann,
-    diffuse_fresnel_reflectance as diffuse_fresnel_reflectance,
-    dipole_disk as dipole_disk,
-    dipole_profile as dipole_profile,
-    dipole_total as dipole_total,
-    fresnel_dielectric as fresnel_dielectric,
-    rho_dt as rho_dt,
-    rho_dt_hemispherical_average as rho_dt_hemispherical_average,
-    rho_dt_table as rho_dt_table,
-    rho_dt_table_domain as rho_dt_table_domain,
-    torrance_sparrow as torrance_sparrow,
-    total_from_albedo as total_from_albedo,
-    vcavity_shadowing as vcavity_shadowing,
+    albedo_from_total,
+    beckmann,
+    diffuse_fresnel_reflectance,
+    dipole_disk,
+    dipole_profile,
+    dipole_total,
+    fresnel_dielectric,
+    rho_dt,
+    rho_dt_hemispherical_average,
+    rho_dt_table,
+    rho_dt_table_domain,
+    torrance_sparrow,
+    total_from_albedo,
+    vcavity_shadowing,
 )
 
 __all__ = [

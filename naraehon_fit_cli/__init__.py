@@ -1,11 +1,11 @@
 """The ``fit-pigment`` command's launcher: starts the colour helper process, then runs ``naraehon_fit.cli.main``.
 
-A fit from the command line needs JAX (~1.3 s to import here) and colour-science with matplotlib (~1 s). One
-process cannot import both at once; two can, on two cores. So before importing ``naraehon_fit`` (whose
-``__init__`` imports JAX) this launcher starts a second Python process that imports colour-science and
-matplotlib and then does the package's colour work for the fit (``naraehon_fit/_offload.py`` has the why and
-the protocol). This module imports only the standard library, and lives outside ``naraehon_fit`` so that
-importing it does not import JAX.
+A fit from the command line needs JAX and colour-science with matplotlib, each slow to import (BENCHMARKS.md,
+"fit"). One process cannot import both at once; two can, on two cores. So before importing ``naraehon_fit``
+(whose ``__init__`` imports JAX) this launcher starts a second Python process that imports colour-science and
+matplotlib and then does the package's colour work for the fit (:mod:`naraehon_fit.startup.helper` has the why
+and the protocol; :mod:`naraehon_fit.startup` lists the start-up machinery). This module imports only the
+standard library, and lives outside ``naraehon_fit`` so that importing it does not import JAX.
 
 Set ``NARAEHON_FIT_HELPER=0`` to do everything in one process (the results are the same).
 """
@@ -20,18 +20,14 @@ import time
 
 __all__ = ["main", "start_helper"]
 
-# Runs in the helper: make ``naraehon_fit`` a bare package (its submodules importable, its __init__ not run,
-# since that imports JAX), then serve requests.
+# Runs in the helper: make every ``naraehon_fit`` package a bare one (its submodules importable, its __init__
+# not run, since those import JAX), then serve requests.
 _BOOT = """\
-import importlib.util, sys, types
-spec = importlib.util.find_spec("naraehon_fit")
-pkg = types.ModuleType("naraehon_fit")
-pkg.__path__ = list(spec.submodule_search_locations)
-pkg.__spec__ = spec
-pkg.__file__ = spec.origin
-sys.modules["naraehon_fit"] = pkg
-from naraehon_fit.startup import helper as _offload
-sys.exit(_offload.serve())
+import sys
+from naraehon_fit_cli import bare
+bare.install()
+from naraehon_fit.startup import helper
+sys.exit(helper.serve())
 """
 
 _NO_HELPER_COMMANDS = ("predict", "export", "-h", "--help")
@@ -65,12 +61,13 @@ def main() -> int:
     t_start = time.perf_counter()
     argv = sys.argv[1:]
     process = start_helper() if _wants_helper(argv) else None
+    # Imported only now, after the helper started: naraehon_fit imports JAX (the overlap: BENCHMARKS.md, "fit").
     from naraehon_fit.cli.main import main as cli_main
     from naraehon_fit.startup.helper import Helper
 
     rc = cli_main(argv, helper=None if process is None else Helper(process), t_start=t_start)
-    # Every output is written and closed (atomically) by now. Skip the interpreter's teardown, which spends
-    # ~0.2-0.4 s here freeing JAX's runtime and thousands of modules: flush what Python buffers, then leave.
+    # Every output is written and closed (atomically) by now. Skip the interpreter's teardown, which frees JAX's
+    # runtime and thousands of modules (its time: BENCHMARKS.md, "fit"): flush what Python buffers, then leave.
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()

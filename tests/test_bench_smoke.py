@@ -19,9 +19,18 @@ from benchmarks._timing import measure
 def test_bench_forward_smoke(capsys):
     assert bench_forward.main(["--smoke"]) == 0
     out = capsys.readouterr().out
-    for what in ("reflectance_factor", "Jacobian, 4 JVPs", "Jacobian, dense", "closed form", "radial Gauss-Legendre",
-                 "full table", "shipped Chebyshev table, full 3-D", "shipped Chebyshev table, per geometry",
-                 "hoisted", "recomputed"):
+    for what in (
+        "reflectance_factor",
+        "Jacobian, 4 JVPs",
+        "Jacobian, dense",
+        "closed form",
+        "radial Gauss-Legendre",
+        "full table",
+        "shipped Chebyshev table, full 3-D",
+        "shipped Chebyshev table, per geometry",
+        "hoisted",
+        "recomputed",
+    ):
         assert what in out, what
     # The table method gives the quadrature's spectra and Jacobians (the table is within ~1e-8 of the quadrature
     # in rho_dt): float64 rows with rho_dt by the table, relative to float64 with the quadrature.
@@ -45,8 +54,8 @@ def test_bench_forward_structured_jacobian_matches_dense():
 
     sa, ss, eta, m = bench_forward.inputs(1, 5, jnp.float64)
     # rho_dt by the table (quick to compile); the structure of the Jacobian does not depend on the method
-    f = lambda a, s, e, r: bench_forward.spectrum(a, s, e, r, "table")  # noqa: E731
-    ja, js, je, jm = jax.jacfwd(f, argnums=(0, 1, 2, 3))(sa[0], ss[0], eta, m[0])
+    f = lambda a, s, e, r: bench_forward.spectrum(a, s, e, r, "table")
+    ja, js, _je, _jm = jax.jacfwd(f, argnums=(0, 1, 2, 3))(sa[0], ss[0], eta, m[0])
     one = jnp.ones_like(sa[0])
     _, da = jax.jvp(f, (sa[0], ss[0], eta, m[0]), (one, 0 * one, 0.0 * eta, 0.0 * m[0]))
     np.testing.assert_allclose(da, np.diag(ja), rtol=1e-12)
@@ -66,9 +75,30 @@ def test_rho_dt_pareto_front_is_the_non_dominated_set():
     """bench_rho_dt's front: a point is on it iff no other point is at least as fast and as accurate (and better
     in one); checked by brute force on made-up rows (no timing)."""
     rows = [
-        {"method": "quadrature", "setting": "a", "f64": (100.0,), "f32": (50.0,), "err_tref_f64": 1e-10, "err_tref_f32": 1e-7},
-        {"method": "quadrature", "setting": "b", "f64": (200.0,), "f32": (80.0,), "err_tref_f64": 1e-9, "err_tref_f32": 1e-7},
-        {"method": "table, cos traced", "setting": "t", "f64": (5.0,), "f32": (5.0,), "err_tref_f64": 1e-10, "err_tref_f32": 2e-7},
+        {
+            "method": "quadrature",
+            "setting": "a",
+            "f64": (100.0,),
+            "f32": (50.0,),
+            "err_tref_f64": 1e-10,
+            "err_tref_f32": 1e-7,
+        },
+        {
+            "method": "quadrature",
+            "setting": "b",
+            "f64": (200.0,),
+            "f32": (80.0,),
+            "err_tref_f64": 1e-9,
+            "err_tref_f32": 1e-7,
+        },
+        {
+            "method": "table, cos traced",
+            "setting": "t",
+            "f64": (5.0,),
+            "f32": (5.0,),
+            "err_tref_f64": 1e-10,
+            "err_tref_f32": 2e-7,
+        },
     ]
     pts, front = bench_rho_dt.pareto(rows)
     assert len(pts) == 6
@@ -130,9 +160,13 @@ def test_registry_names_every_benchmark_module():
 def test_run_end_to_end_writes_machine_and_section(tmp_path):
     """One tiny module through the real pipeline: a subprocess, its section and the machine block written, and a
     second run replacing (not duplicating) them."""
-    mod = run.Module("tiny", "tiny stress", "benchmarks.stress",
-                     args=("--scale", "0", "--no-fits", "--no-reflectance", "--only", "diffuse_fresnel", "--quiet"),
-                     runs_flag=None)
+    mod = run.Module(
+        "tiny",
+        "tiny stress",
+        "benchmarks.stress",
+        args=("--scale", "0", "--no-fits", "--no-reflectance", "--only", "diffuse_fresnel", "--quiet"),
+        runs_flag=None,
+    )
     out = tmp_path / "B.md"
     out.write_text("# Benchmarks\n\nintro\n\n## tiny\n\nnotes kept\n")
     for _ in range(2):
@@ -150,7 +184,13 @@ def test_run_end_to_end_writes_machine_and_section(tmp_path):
 @pytest.mark.slow
 def test_sbc_smoke():
     """benchmarks/sbc.py (no smoke mode of its own): one data set, a short chain."""
-    r = subprocess.run([sys.executable, "-m", "benchmarks.sbc", "--datasets", "1", "--max-steps", "200"],
-                       capture_output=True, text=True, timeout=900, cwd=run.REPO)
+    r = subprocess.run(
+        [sys.executable, "-m", "benchmarks.sbc", "--datasets", "1", "--max-steps", "200"],
+        capture_output=True,
+        text=True,
+        timeout=900,
+        cwd=run.REPO,
+        check=False,
+    )
     assert r.returncode == 0, r.stderr[-2000:]
     assert '"coverage68"' in r.stdout

@@ -25,7 +25,7 @@ import sys
 import pytest
 
 from tests.conftest import REPO, SHARED
-from naraehon_fit.cli.main import compilation_cache_dir
+from naraehon_fit.startup.jax_cache import compilation_cache_dir
 
 NB_DIR = REPO / "notebooks"
 NAMES = ("01_spectra.ipynb", "02_fit_and_posterior.ipynb", "03_grain_mapping_and_export.ipynb")

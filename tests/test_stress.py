@@ -20,16 +20,20 @@ from benchmarks import stress
 N_POINTS = 96  # per case and dtype
 CASES = {c.name: c for c in stress.optics_cases()}
 GEOMS = {c.name: c for c in stress.reflectance_cases()}
-REFLECTANCE = [n for n in GEOMS if any(k in n for k in ("89.9/0/180", "hemis 89.999999", "bidir 0/0/180 deg, spot wide",
-                                                        "(rho_dt table) bidir 45/0"))]
+REFLECTANCE = [
+    n
+    for n in GEOMS
+    if any(
+        k in n for k in ("89.9/0/180", "hemis 89.999999", "bidir 0/0/180 deg, spot wide", "(rho_dt table) bidir 45/0")
+    )
+]
 
 
 def _assert_finite(result):
     bad = {d: {k: v for k, v in c.items() if v} for d, c in result.nonfinite.items()}
     bad = {d: c for d, c in bad.items() if c}
-    assert not bad, (
-        f"{result.name}: non-finite outputs {bad} (counts per output) at, e.g., "
-        + "; ".join(f"[{d}] {p}" for d, ps in result.bad_points.items() for p in ps)
+    assert not bad, f"{result.name}: non-finite outputs {bad} (counts per output) at, e.g., " + "; ".join(
+        f"[{d}] {p}" for d, ps in result.bad_points.items() for p in ps
     )
     assert result.dtype_ok, f"{result.name}: float32 inputs did not give float32 outputs"
 
@@ -48,10 +52,19 @@ def test_sweep_covers_the_domain_edges():
     """The sampler really hits the exact edges of the domain (0 and 90 deg, eta = 1 and 4, sigma_a = 0, r = 0,
     infinite radius...), so that the sweep above tests them."""
     rng = np.random.default_rng(0)
-    for kind, must in [("theta_deg", (0.0, 90.0)), ("eta", (1.0, 4.0)), ("sigma_a", (0.0, 1e6)),
-                       ("sigma_s", (1e-9, 1e6)), ("r", (0.0, 1e6)), ("radius", (1e-6, np.inf)), ("m", (1e-4, 10.0)),
-                       ("cos", (0.0, 1.0)), ("cos_table", (stress.COS_75, 1.0)), ("eta_table", (1.0, 3.0)),
-                       ("m_table", (1e-6, 1e4))]:
+    for kind, must in [
+        ("theta_deg", (0.0, 90.0)),
+        ("eta", (1.0, 4.0)),
+        ("sigma_a", (0.0, 1e6)),
+        ("sigma_s", (1e-9, 1e6)),
+        ("r", (0.0, 1e6)),
+        ("radius", (1e-6, np.inf)),
+        ("m", (1e-4, 10.0)),
+        ("cos", (0.0, 1.0)),
+        ("cos_table", (stress.COS_75, 1.0)),
+        ("eta_table", (1.0, 3.0)),
+        ("m_table", (1e-6, 1e4)),
+    ]:
         x = stress.sample(kind, N_POINTS, rng)
         for v in must:
             assert np.any(x == v), (kind, v)
@@ -59,7 +72,7 @@ def test_sweep_covers_the_domain_edges():
     assert d[0].tolist() == [0.0, 0.0, 1.0] and d[1].tolist() == [1.0, 0.0, 0.0]
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _adversarial():
     return {c[0]: c for c in stress.adversarial_cases()}
 
@@ -82,7 +95,7 @@ def test_check_result_rejects_nan_parameters():
     determined, is not a clear success."""
     import dataclasses
 
-    from naraehon_fit.fit.core import Quantity
+    from naraehon_fit.fit import Quantity
 
     @dataclasses.dataclass
     class Fake:

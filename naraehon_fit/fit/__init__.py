@@ -1,16 +1,43 @@
-"""The least-squares fit of one pigment's parameters to a series of measured spectra."""
+"""The least-squares fit of one pigment's parameters to a series of measured spectra.
 
-from naraehon_fit.fit.core import (
-    DESCRIPTIONS as DESCRIPTIONS,
-    ETA_B_BOUNDS as ETA_B_BOUNDS,
-    UNITS as UNITS,
-    FitFailed as FitFailed,
-    FitProblem as FitProblem,
-    FitResult as FitResult,
-    compare_laws as compare_laws,
-    fit_pigment as fit_pigment,
-    prepare as prepare,
-)
-from naraehon_fit.fit.core import _residual_function as residual_function  # (to be made public by the split)
-from naraehon_fit.fit.options import FitOptions as FitOptions, ModelOptions as ModelOptions
-from naraehon_fit.fit.predict import FittedModel as FittedModel, load_fit as load_fit, predict as predict
+* :mod:`.options`: the ``model:`` and ``fit:`` options; :mod:`.transforms`: the bounded reparametrisations and
+  the B-spline basis; :mod:`.parametrisation`: theta <-> the physical parameters;
+* :mod:`.problem`: the data on the fit grid and the residuals; :mod:`.start`: the data-driven start;
+* :mod:`.solvers`: the registered least-squares solvers; :mod:`.solve`: the solve program;
+* :mod:`.uncertainty`: the covariance and what the data determine; :mod:`.result`: the typed results;
+* :mod:`.pipeline`: :func:`fit_pigment`; :mod:`.compare`: :func:`compare_laws`; :mod:`.predict`: a fit as a
+  forward model.
+"""
+
+from naraehon_fit.errors import FitFailed
+from naraehon_fit.fit.compare import compare_laws
+from naraehon_fit.fit.options import FitOptions, ModelOptions
+from naraehon_fit.fit.parametrisation import DESCRIPTIONS, ETA_B_BOUNDS, UNITS, Parametrisation
+from naraehon_fit.fit.pipeline import fit_pigment
+from naraehon_fit.fit.predict import FittedModel, load_fit, predict
+from naraehon_fit.fit.problem import FitProblem, fit_grid, prepare
+from naraehon_fit.fit.result import FitResult, Quantity, RunReport, SolverReport
+from naraehon_fit.fit.solve import residual_function
+
+__all__ = [
+    "DESCRIPTIONS",
+    "ETA_B_BOUNDS",
+    "UNITS",
+    "FitFailed",
+    "FitOptions",
+    "FitProblem",
+    "FitResult",
+    "FittedModel",
+    "ModelOptions",
+    "Parametrisation",
+    "Quantity",
+    "RunReport",
+    "SolverReport",
+    "compare_laws",
+    "fit_grid",
+    "fit_pigment",
+    "load_fit",
+    "predict",
+    "prepare",
+    "residual_function",
+]

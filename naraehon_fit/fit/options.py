@@ -1,22 +1,22 @@
 """Options of the model and of the fit, as they appear under ``model:`` and ``fit:`` in a config file.
 
-Unknown keys are errors (``extra="forbid"``). Every bound below is a bound of a reparametrisation (the fitter maps
-an unconstrained number through log, softplus or a scaled sigmoid onto the open interval): nothing is clipped."""
+Unknown keys are errors (:class:`~naraehon_fit.strict.StrictModel`). Every bound below is a bound of a
+reparametrisation (the fitter maps an unconstrained number through log, softplus or a scaled sigmoid onto the
+open interval): nothing is clipped."""
 
 from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, field_validator, model_validator
 
-__all__ = ["ModelOptions", "FitOptions", "WavelengthGrid", "Bounds"]
+from naraehon_fit.physics.grains import law_names
+from naraehon_fit.strict import StrictModel
+
+__all__ = ["Bounds", "FitOptions", "ModelOptions", "WavelengthGrid"]
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-class Bounds(_Strict):
+class Bounds(StrictModel):
     """An open interval (lo, hi) in physical units, for a sigmoid reparametrisation."""
 
     lo: float
@@ -29,11 +29,12 @@ class Bounds(_Strict):
         return self
 
 
-class ModelOptions(_Strict):
+class ModelOptions(StrictModel):
     """What is fitted (the ``model:`` section).
 
     Attributes:
-        grain_law: ``paper`` (R_d (d_ref/d)^1), ``power`` (R_d (d_ref/d)^k, k fitted) or ``scattering``
+        grain_law: the name of a registered grain law (:func:`naraehon_fit.physics.grains.law_names`):
+            ``paper`` (R_d (d_ref/d)^1), ``power`` (R_d (d_ref/d)^k, k fitted) or ``scattering``
             (sigma_s'(d) = sigma_s'_ref (d_ref/d)^gamma, gamma fitted, no darkening factor).
         beckmann_normalization: ``unit`` (default, normalised Eq. 8) or ``paper`` (Eq. 8 as printed).
         spectral_basis: of logit alpha'(lambda): ``grid`` (one coefficient per fit wavelength, default) or
@@ -60,7 +61,7 @@ class ModelOptions(_Strict):
             :func:`naraehon_fit.optics.rho_dt`.
     """
 
-    grain_law: Literal["paper", "power", "scattering"] = "paper"
+    grain_law: str = Field(default="paper", json_schema_extra=lambda schema: schema.update(enum=list(law_names())))
     beckmann_normalization: Literal["unit", "paper"] = "unit"
     spectral_basis: Literal["grid", "bspline"] = "grid"
     n_basis: int = Field(default=8, ge=4)
@@ -79,6 +80,14 @@ class ModelOptions(_Strict):
     sigma_s_bounds_per_mm: Bounds = Bounds(lo=1e-2, hi=1e5)
     rho_dt: Literal["auto", "table", "quadrature"] = "auto"
 
+    @field_validator("grain_law")
+    @classmethod
+    def _registered_law(cls, name: str) -> str:
+        if name not in law_names():
+            valid = ", ".join(repr(n) for n in law_names())
+            raise ValueError(f"grain law {name!r} is not known; valid values are {valid}")
+        return name
+
     @model_validator(mode="after")
     def _consistent(self):
         if self.eta_bounds.lo < 1.0:
@@ -89,8 +98,13 @@ class ModelOptions(_Strict):
                 raise ValueError(f"{name}_bounds.lo={b.lo} must be > 0")
         if self.sigma_s_bounds_per_mm.lo <= 0:
             raise ValueError(f"sigma_s_bounds_per_mm.lo={self.sigma_s_bounds_per_mm.lo} must be > 0")
-        bounds = {"eta": self.eta_bounds, "m_ref": self.m_ref_bounds, "beta": self.beta_bounds,
-                  "k": self.k_bounds, "gamma": self.gamma_bounds}
+        bounds = {
+            "eta": self.eta_bounds,
+            "m_ref": self.m_ref_bounds,
+            "beta": self.beta_bounds,
+            "k": self.k_bounds,
+            "gamma": self.gamma_bounds,
+        }
         for name, value in self.fixed.items():
             b = bounds.get(name)
             if b is not None and not (b.lo < value < b.hi):
@@ -100,7 +114,7 @@ class ModelOptions(_Strict):
         return self
 
 
-class WavelengthGrid(_Strict):
+class WavelengthGrid(StrictModel):
     """The fit grid, nm: start, stop (inclusive) and step."""
 
     start: float = Field(gt=0)
@@ -114,7 +128,7 @@ class WavelengthGrid(_Strict):
         return self
 
 
-class FitOptions(_Strict):
+class FitOptions(StrictModel):
     """How it is fitted (the ``fit:`` section).
 
     Attributes:

@@ -7,11 +7,12 @@ import dataclasses
 import json
 import math
 import os
-from typing import Any
+from collections.abc import Mapping
+from typing import Any, Literal, cast
 
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Float
+from jaxtyping import Float
 
 from naraehon_fit.errors import InputError
 from naraehon_fit.physics.geometry import Geometry
@@ -38,9 +39,45 @@ class FittedModel:
     gamma: float
     d_ref_um: float
     grain_law: str
-    normalization: str
+    normalization: Literal["unit", "paper"]
     geometry: Geometry
     eta_cauchy: tuple[float, float] | None = None
+
+    @classmethod
+    def from_fit_json(cls, doc: Mapping[str, Any], *, file: str | None = None) -> FittedModel:
+        """The :class:`FittedModel` of a parsed fit.json document (any version the package has written: its
+        ``model``, ``parameters``, ``wavelength_nm`` and ``spectra[0].geometry`` keep their meaning).
+
+        **Arguments:**
+            doc: the document (``json.load`` of the file).
+            file: the file's path, for error messages.
+
+        **Raises:** :class:`~naraehon_fit.InputError` if the fit did not converge or a needed key is missing.
+        """
+        if not isinstance(doc, Mapping) or "model" not in doc or "parameters" not in doc:
+            raise InputError("not a fit-pigment fit.json (no 'model'/'parameters')", file=file)
+        if not doc.get("converged", False):
+            raise InputError("this fit did not converge; it cannot be used to predict", file=file, key="converged")
+        model = doc["model"]
+        cauchy = None
+        if model.get("eta_model") == "cauchy":
+            cauchy = (float(_value(doc, "eta_A", file)), float(_value(doc, "eta_B", file)))
+        geometry = _fit_geometry(doc, file)
+        return cls(
+            wavelength_nm=np.asarray(doc["wavelength_nm"], dtype=np.float64),
+            sigma_a=np.asarray(_value(doc, "sigma_a", file), dtype=np.float64),
+            sigma_s_prime=np.asarray(_value(doc, "sigma_s_prime", file), dtype=np.float64),
+            eta=np.asarray(_value(doc, "eta", file), dtype=np.float64),
+            m_ref=float(_value(doc, "m_ref", file)),
+            beta=float(_value(doc, "beta", file)),
+            k=_optional(doc, "k", 1.0, file),
+            gamma=_optional(doc, "gamma", 0.0, file),
+            d_ref_um=float(model["d_ref_um"]),
+            grain_law=str(model["grain_law"]),
+            normalization=cast(Literal["unit", "paper"], str(model.get("beckmann_normalization", "unit"))),
+            geometry=geometry,
+            eta_cauchy=cauchy,
+        )
 
     def parameters(self, wavelength_nm: np.ndarray | None = None) -> PigmentParameters:
         wl = self.wavelength_nm if wavelength_nm is None else np.asarray(wavelength_nm, dtype=np.float64)
@@ -81,7 +118,7 @@ class FittedModel:
         grain_size_um: float,
         geometry: Geometry | None = None,
         wavelength_nm: np.ndarray | None = None,
-    ) -> Float[Array, " n_wl"]:
+    ) -> Float[np.ndarray, " n_wl"]:
         """Reflectance factor of grain size ``grain_size_um`` (µm, > 0) under ``geometry`` (default: the fit's
         first measurement's) on ``wavelength_nm`` (default: the fit grid)."""
         d = float(grain_size_um)
@@ -96,15 +133,31 @@ class FittedModel:
         return self.wavelength_nm if wavelength_nm is None else np.asarray(wavelength_nm, dtype=np.float64)
 
 
-def _value(doc: dict, name: str, path: str) -> Any:
+def _value(doc: Mapping[str, Any], name: str, path: str | None) -> Any:
     try:
         return doc["parameters"][name]["value"]
     except (KeyError, TypeError):
         raise InputError(f"fit.json has no parameters.{name}.value", file=path, key=f"parameters.{name}") from None
 
 
-def load_fit(path: str | os.PathLike) -> FittedModel:
-    """Read a ``fit.json`` written by ``fit-pigment`` into a :class:`FittedModel`."""
+def _optional(doc: Mapping[str, Any], name: str, default: float, path: str | None) -> float:
+    return float(_value(doc, name, path)) if name in doc["parameters"] else default
+
+
+def _fit_geometry(doc: Mapping[str, Any], path: str | None) -> Geometry:
+    try:
+        return Geometry(**doc["spectra"][0]["geometry"])
+    except (KeyError, IndexError, TypeError, ValueError) as e:
+        raise InputError(f"fit.json spectra[0].geometry is missing or invalid ({e})", file=path) from None
+
+
+def load_fit(path: str | os.PathLike[str]) -> FittedModel:
+    """Read a ``fit.json`` written by ``fit-pigment`` into a :class:`FittedModel`.
+
+    (:func:`naraehon_fit.outputs.fitfile.read_fit` reads the whole document, typed, with the same model.)
+
+    **Raises:** :class:`~naraehon_fit.InputError` for a missing file, invalid JSON or a fit that cannot predict.
+    """
     path = os.fspath(path)
     try:
         with open(path, encoding="utf-8") as fh:
@@ -113,34 +166,7 @@ def load_fit(path: str | os.PathLike) -> FittedModel:
         raise InputError("fit file not found", file=path) from None
     except json.JSONDecodeError as e:
         raise InputError(f"not valid JSON ({e.msg})", file=path, line=e.lineno) from None
-    if not isinstance(doc, dict) or "model" not in doc or "parameters" not in doc:
-        raise InputError("not a fit-pigment fit.json (no 'model'/'parameters')", file=path)
-    if not doc.get("converged", False):
-        raise InputError("this fit did not converge; it cannot be used to predict", file=path, key="converged")
-    model = doc["model"]
-    wl = np.asarray(doc["wavelength_nm"], dtype=np.float64)
-    cauchy = None
-    if model.get("eta_model") == "cauchy":
-        cauchy = (float(_value(doc, "eta_A", path)), float(_value(doc, "eta_B", path)))
-    try:
-        geometry = Geometry(**doc["spectra"][0]["geometry"])
-    except (KeyError, IndexError, TypeError, ValueError) as e:
-        raise InputError(f"fit.json spectra[0].geometry is missing or invalid ({e})", file=path) from None
-    return FittedModel(
-        wavelength_nm=wl,
-        sigma_a=np.asarray(_value(doc, "sigma_a", path), dtype=np.float64),
-        sigma_s_prime=np.asarray(_value(doc, "sigma_s_prime", path), dtype=np.float64),
-        eta=np.asarray(_value(doc, "eta", path), dtype=np.float64),
-        m_ref=float(_value(doc, "m_ref", path)),
-        beta=float(_value(doc, "beta", path)),
-        k=float(_value(doc, "k", path)) if "k" in doc["parameters"] else 1.0,
-        gamma=float(_value(doc, "gamma", path)) if "gamma" in doc["parameters"] else 0.0,
-        d_ref_um=float(model["d_ref_um"]),
-        grain_law=str(model["grain_law"]),
-        normalization=str(model.get("beckmann_normalization", "unit")),
-        geometry=geometry,
-        eta_cauchy=cauchy,
-    )
+    return FittedModel.from_fit_json(doc, file=path)
 
 
 def predict(
@@ -152,4 +178,4 @@ def predict(
     """Predict the spectrum of a grain size from a fit (a fit.json path, a :class:`FittedModel` or a FitResult)."""
     if isinstance(fit, (str, os.PathLike)):
         fit = load_fit(fit)
-    return fit.predict(grain_size_um, geometry, wavelength_nm)
+    return np.asarray(fit.predict(grain_size_um, geometry, wavelength_nm))

@@ -8,7 +8,8 @@
   (:func:`~naraehon_fit.reflectance_factor`) as linear sRGB (float32 EXR, scene-referred, 1 = perfect white)
   and as an 8-bit sRGB PNG; the tile order is in the EXR header (``swatch_tiles``).
 
-Every file is written atomically. The OpenEXR package is imported lazily.
+Every file is written atomically (:mod:`naraehon_fit.files`). The OpenEXR package is imported inside the functions
+that write or read EXR files: ``import naraehon_fit`` does not load it (a test checks that).
 """
 
 from __future__ import annotations
@@ -16,28 +17,23 @@ from __future__ import annotations
 import json
 import os
 import struct
-import tempfile
 import zlib
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
-__all__ = ["write_rho_dt_lut", "write_profile", "write_swatches", "write_png", "read_exr"]
+from naraehon_fit.files import write_atomic, write_bytes_atomic
+from naraehon_fit.outputs.colour import linear_srgb, srgb_encode
+from naraehon_fit.outputs.renderers.common import LibraryLike, as_json
+from naraehon_fit.physics import dipole_profile, rho_dt
+from naraehon_fit.physics.geometry import Geometry
+from naraehon_fit.physics.pigment import resolve_rho_dt_method
+from naraehon_fit.physics.reflectance import reflectance_factor
 
-
-def _atomic(path: str, write) -> str:
-    d = os.path.dirname(os.path.abspath(path)) or "."
-    os.makedirs(d, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=os.path.splitext(path)[1], dir=d)
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+__all__ = ["read_exr", "write_png", "write_profile", "write_rho_dt_lut", "write_swatches"]
 
 
 def _write_exr(path: str, channels: dict[str, np.ndarray], attrs: dict) -> str:
@@ -50,7 +46,8 @@ def _write_exr(path: str, channels: dict[str, np.ndarray], attrs: dict) -> str:
         else:
             header[k] = v
     chans = {k: np.ascontiguousarray(v, dtype=np.float32) for k, v in channels.items()}
-    return _atomic(path, lambda tmp: OpenEXR.File(header, chans).write(tmp))
+    write_atomic(path, lambda tmp: OpenEXR.File(header, chans).write(tmp))
+    return path
 
 
 def read_exr(path: str) -> tuple[dict, dict[str, np.ndarray]]:
@@ -71,11 +68,6 @@ def write_rho_dt_lut(
     normalization: str = "unit",
 ) -> str:
     """rho_dt over cos theta in [0, 1] (uniform, n_cos points) and m in m_range (log-uniform, n_m points)."""
-    import jax
-    import jax.numpy as jnp
-
-    from naraehon_fit.physics import rho_dt
-
     cos_axis = np.linspace(0.0, 1.0, n_cos)
     m_axis = np.geomspace(m_range[0], m_range[1], n_m)
     f = jax.jit(rho_dt, static_argnames=("normalization",))
@@ -93,12 +85,8 @@ def write_rho_dt_lut(
     return _write_exr(path, {"Y": table}, attrs)
 
 
-def write_profile(path: str, rgb: dict, *, r_max_mm: float | None = None, n_r: int = 64) -> str:
+def write_profile(path: str, rgb: Mapping[str, Any], *, r_max_mm: float | None = None, n_r: int = 64) -> str:
     """R_d(r) per RGB channel (mm^-2) for a library grain's ``rgb`` block; r in [0, r_max] mm, uniform."""
-    import jax.numpy as jnp
-
-    from naraehon_fit.physics import dipole_profile
-
     sa = np.asarray(rgb["sigma_a_mm"], dtype=np.float64)
     ss = np.asarray(rgb["sigma_s_mm"], dtype=np.float64)
     eta = float(rgb["eta"])
@@ -137,25 +125,16 @@ def write_png(path: str, rgb8: np.ndarray) -> str:
         + chunk(b"IEND", b"")
     )
 
-    def write(tmp):
-        with open(tmp, "wb") as fh:
-            fh.write(data)
-
-    return _atomic(path, write)
+    write_bytes_atomic(path, data)
+    return path
 
 
-def swatch_colours(library_doc: dict, geometry, selection: Sequence[tuple[str, dict]] | None = None):
+def swatch_colours(
+    library_doc: LibraryLike, geometry: Geometry, selection: Sequence[tuple[str, dict]] | None = None
+) -> tuple[list[str], np.ndarray]:
     """Linear sRGB (n, 3) of each (pigment, grain) under ``geometry``, recomputed with reflectance_factor from
     the library's spectral coefficients (or, in an RGB-only library, from its RGB set). Returns (labels, rgb)."""
-    import jax.numpy as jnp
-
-    from naraehon_fit.outputs.colour import linear_srgb
-    from naraehon_fit.physics.reflectance import reflectance_factor
-
-    import jax
-
-    from naraehon_fit.physics.pigment import resolve_rho_dt_method
-
+    library_doc = as_json(library_doc)
     rf_fn = jax.jit(reflectance_factor, static_argnames=("geometry", "normalization", "rho_dt_method"))
 
     def method(eta) -> str:
@@ -169,24 +148,42 @@ def swatch_colours(library_doc: dict, geometry, selection: Sequence[tuple[str, d
             label = f"{p['name']}#{g['grain'] if g['grain'] is not None else ''}@{g['grain_size_um']:g}um"
             if "spectral" in g:
                 ra = np.asarray(g["spectral"]["render"]["albedo"])
-                rf = np.asarray(rf_fn(geometry, jnp.asarray(1.0 - ra), jnp.asarray(ra), jnp.asarray(g["eta"]),
-                                      jnp.asarray(g["roughness_m"]), normalization=p["beckmann_normalization"],
-                                      rho_dt_method=method(g["eta"])))
+                rf = np.asarray(
+                    rf_fn(
+                        geometry,
+                        jnp.asarray(1.0 - ra),
+                        jnp.asarray(ra),
+                        jnp.asarray(g["eta"]),
+                        jnp.asarray(g["roughness_m"]),
+                        normalization=p["beckmann_normalization"],
+                        rho_dt_method=method(g["eta"]),
+                    )
+                )
                 cols.append(linear_srgb(rf, wl))
             else:
                 ra = np.asarray(g["rgb"]["albedo"])
-                cols.append(np.asarray(rf_fn(geometry, jnp.asarray(1.0 - ra), jnp.asarray(ra),
-                                             jnp.asarray(g["rgb"]["eta"]), jnp.asarray(g["roughness_m"]),
-                                             normalization=p["beckmann_normalization"],
-                                             rho_dt_method=method(g["rgb"]["eta"]))))
+                cols.append(
+                    np.asarray(
+                        rf_fn(
+                            geometry,
+                            jnp.asarray(1.0 - ra),
+                            jnp.asarray(ra),
+                            jnp.asarray(g["rgb"]["eta"]),
+                            jnp.asarray(g["roughness_m"]),
+                            normalization=p["beckmann_normalization"],
+                            rho_dt_method=method(g["rgb"]["eta"]),
+                        )
+                    )
+                )
             labels.append(label)
     return labels, np.asarray(cols, dtype=np.float64).reshape(-1, 3)
 
 
-def write_swatches(exr_path: str, png_path: str, library_doc: dict, geometry, *, tile: int = 16) -> tuple[str, str]:
+def write_swatches(
+    exr_path: str, png_path: str, library_doc: LibraryLike, geometry: Geometry, *, tile: int = 16
+) -> tuple[str, str]:
     """A sheet of swatches, one row per pigment and one tile per grain; linear EXR and sRGB PNG."""
-    from naraehon_fit.outputs.colour import srgb_encode
-
+    library_doc = as_json(library_doc)
     labels, rgb = swatch_colours(library_doc, geometry)
     rows = [len(p["grains"]) for p in library_doc["pigments"]]
     n_rows, n_cols = max(len(rows), 1), max(max(rows, default=1), 1)
@@ -195,7 +192,7 @@ def write_swatches(exr_path: str, png_path: str, library_doc: dict, geometry, *,
     tiles = []
     for i, n in enumerate(rows):
         for j in range(n):
-            img[i * tile:(i + 1) * tile, j * tile:(j + 1) * tile, :] = rgb[k]
+            img[i * tile : (i + 1) * tile, j * tile : (j + 1) * tile, :] = rgb[k]
             tiles.append(f"{i},{j}:{labels[k]}")
             k += 1
     attrs = {

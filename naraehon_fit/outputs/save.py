@@ -9,7 +9,6 @@ OpenEXR are imported inside the functions that need them, so that ``import narae
 
 from __future__ import annotations
 
-import hashlib
 import os
 import pathlib
 from collections.abc import Sequence
@@ -19,15 +18,19 @@ import numpy as np
 from jaxtyping import Float
 
 from naraehon_fit.errors import InputError
+from naraehon_fit.files import sha256_file
+from naraehon_fit.fit import FitResult
+from naraehon_fit.outputs.colour import delta_e2000
+from naraehon_fit.outputs.fitfile import fit_document, write_outputs
+from naraehon_fit.outputs.plots import submit_plot
+from naraehon_fit.posterior import write_corner
 
-__all__ = ["save_fit", "write_fit", "export", "law_row"]
+__all__ = ["export", "law_row", "save_fit", "write_fit"]
 
 
 def law_row(law: str, result: Any) -> dict[str, Any]:
     """One row of fit.json's ``law_comparison``: a :class:`~naraehon_fit.FitResult` (cost, BIC, the CIEDE2000
     colour difference between data and model, D65 / CIE 1931 2°) or a :class:`~naraehon_fit.FitFailed`."""
-    from naraehon_fit.fit.core import FitResult
-    from naraehon_fit.outputs.report import delta_e2000
 
     if isinstance(result, FitResult):
         de = delta_e2000(result.wavelength_nm, result.model_spectra, result.problem.y)
@@ -41,8 +44,7 @@ def law_row(law: str, result: Any) -> dict[str, Any]:
             "max_delta_e2000": float(np.max(de)),
             "steps": result.solver["steps"],
         }
-    return {"law": law, "converged": False, "status": getattr(result, "status", str(result)), "cost": None,
-            "bic": None}
+    return {"law": law, "converged": False, "status": getattr(result, "status", str(result)), "cost": None, "bic": None}
 
 
 def _comparison_rows(comparison) -> list[dict[str, Any]] | None:
@@ -79,8 +81,6 @@ def write_fit(
 ) -> list[pathlib.Path]:
     """:func:`save_fit`, returning every file written (``fit.png``, ``fit.json``, ``corner.png``, in that
     order; the command line prints this list)."""
-    from naraehon_fit.fit.core import FitResult
-    from naraehon_fit.outputs.report import delta_e2000, fit_document, submit_plot, write_outputs
 
     if not isinstance(result, FitResult):
         raise TypeError(f"result must be a FitResult (from fit_pigment or compare_laws), got {type(result).__name__}")
@@ -93,10 +93,11 @@ def write_fit(
         notes.append(f"the posterior did not converge: {posterior.chain.reason}")
     if config_path is not None and config_sha256 is None:
         try:
-            config_sha256 = hashlib.sha256(pathlib.Path(config_path).read_bytes()).hexdigest()
+            config_sha256 = sha256_file(config_path)
         except OSError as e:
-            raise InputError(f"cannot read the config to record its sha256 ({e.strerror})", file=str(config_path),
-                             key="config_path") from None
+            raise InputError(
+                f"cannot read the config to record its sha256 ({e.strerror})", file=str(config_path), key="config_path"
+            ) from None
     if delta_e is None:
         delta_e = delta_e2000(result.wavelength_nm, result.model_spectra, result.problem.y)
     png_job = None
@@ -115,8 +116,6 @@ def write_fit(
     png = None if png_job is None else png_job.result()
     written = write_outputs(out, doc, png)
     if posterior is not None and corner:
-        from naraehon_fit.posterior.sampler import write_corner
-
         written.append(write_corner(posterior, out / "corner.png"))
     return written
 
@@ -163,9 +162,19 @@ def save_fit(
     Returns:
         The path of ``fit.json``.
     """
-    written = write_fit(result, out_dir, posterior=posterior, comparison=comparison, config_path=config_path,
-                        config_sha256=config_sha256, delta_e=delta_e, notes=notes, timings=timings, plot=plot,
-                        corner=corner)
+    written = write_fit(
+        result,
+        out_dir,
+        posterior=posterior,
+        comparison=comparison,
+        config_path=config_path,
+        config_sha256=config_sha256,
+        delta_e=delta_e,
+        notes=notes,
+        timings=timings,
+        plot=plot,
+        corner=corner,
+    )
     return next(p for p in written if p.name == "fit.json")
 
 
@@ -173,7 +182,7 @@ def export(
     fits: str | os.PathLike | Sequence[str | os.PathLike],
     out: str | os.PathLike,
     *,
-    format: str | None = None,  # noqa: A002 - the name of the command's --format
+    format: str | None = None,
     scene: Any = None,
     colour: str | None = None,
 ) -> list[pathlib.Path]:
@@ -197,6 +206,7 @@ def export(
     Raises:
         InputError: a missing or invalid fit or scene, an unknown format, a scene naming a pigment no fit holds.
     """
+    # the library's modules (jsonschema, the scene's YAML) load on first use: `import naraehon_fit` stays fast
     from naraehon_fit.outputs.export import export as _export
     from naraehon_fit.outputs.scene import Scene, load_scene
 

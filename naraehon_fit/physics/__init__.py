@@ -32,3 +32,27 @@ from naraehon_fit.physics.reflectance import (
 )
 from naraehon_fit.physics.rho_dt import rho_dt as rho_dt, rho_dt_hemispherical_average as rho_dt_hemispherical_average
 from naraehon_fit.physics.rho_dt_table import rho_dt_table as rho_dt_table, table_domain as rho_dt_table_domain
+
+__all__ = [
+    "Geometry",
+    "PigmentParameters",
+    "albedo_from_total",
+    "beckmann",
+    "diffuse_fresnel_reflectance",
+    "dipole_disk",
+    "dipole_profile",
+    "dipole_total",
+    "fresnel_dielectric",
+    "law_terms",
+    "predict_spectrum",
+    "reflectance_components",
+    "reflectance_factor",
+    "resolve_rho_dt_method",
+    "rho_dt",
+    "rho_dt_hemispherical_average",
+    "rho_dt_table",
+    "rho_dt_table_domain",
+    "torrance_sparrow",
+    "total_from_albedo",
+    "vcavity_shadowing",
+]

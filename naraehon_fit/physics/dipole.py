@@ -1,9 +1,11 @@
+# pyright: reportUnknownMemberType=false
 """The dipole diffusion profile of Jensen et al. 2001 (Eq. 4), its disk integral and its total, and the inverse
 of the total in the reduced albedo."""
 
 from __future__ import annotations
 
 import math
+from typing import cast
 
 import jax
 import jax.numpy as jnp
@@ -12,11 +14,11 @@ from jaxtyping import Array, ArrayLike, Float
 from naraehon_fit.physics.domain import check_range
 
 __all__ = [
-    "dipole_profile",
-    "dipole_disk",
-    "dipole_total",
     "albedo_from_total",
     "diffuse_fresnel_reflectance",
+    "dipole_disk",
+    "dipole_profile",
+    "dipole_total",
     "total_from_albedo",
 ]
 
@@ -26,14 +28,14 @@ __all__ = [
 _ETA_FDR_SWITCH = 1.986050961701865672
 
 
-def _fdr_fit(eta):
+def _fdr_fit(eta: Array) -> Array:
     """Jensen et al. 2001's fit F_dr = -1.440/eta^2 + 0.710/eta + 0.668 + 0.0636 eta (MODEL.md, Eq. 4)."""
     return -1.440 / (eta * eta) + 0.710 / eta + 0.668 + 0.0636 * eta
 
 
-def _fdr_exact(eta):
+def _fdr_exact(eta: Array) -> Array:
     r"""Exact internal diffuse Fresnel reflectance of a smooth interface of relative index eta > 1:
-    :math:`F_{dr} = 1 - (1 - ar F)/\eta^2`, with :math:`ar F = 2\int_0^1 F(\mu,\eta)\,\mu\,d\mu` the external
+    :math:`F_{dr} = 1 - (1 - \bar F)/\eta^2`, with :math:`\bar F = 2\int_0^1 F(\mu,\eta)\,\mu\,d\mu` the external
     hemispherical average of Eq. (7) in its classical closed form (Walsh; Stern 1964). Cancels near eta = 1:
     used only for eta > _ETA_FDR_SWITCH."""
     n = eta
@@ -57,6 +59,12 @@ def diffuse_fresnel_reflectance(eta: ArrayLike) -> Float[Array, "..."]:
     0.016 at eta = 3) and then exceeds 1 (eta > 3.848, A < 0: the dipole breaks down), the exact hemispherical
     average of the Fresnel reflectance is used; the switch is at the index where the two agree, so F_dr is
     continuous (its slope changes by 1.4 %).
+
+    Args:
+        eta: relative refractive index (>= 1).
+
+    Returns:
+        F_dr, dimensionless, in the dtype of ``eta``.
     """
     eta = jnp.asarray(eta)
     high = eta > _ETA_FDR_SWITCH
@@ -65,21 +73,21 @@ def diffuse_fresnel_reflectance(eta: ArrayLike) -> Float[Array, "..."]:
     return jnp.where(high, _fdr_exact(eta_high), _fdr_fit(eta))
 
 
-def _boundary_a(eta):
+def _boundary_a(eta: ArrayLike) -> Array:
     """A = (1 + F_dr)/(1 - F_dr), the boundary mismatch term of the dipole."""
     fdr = diffuse_fresnel_reflectance(eta)
     return (1.0 + fdr) / (1.0 - fdr)
 
 
 @jax.custom_jvp
-def _safe_sqrt(x):
+def _safe_sqrt(x: Array) -> Array:
     """sqrt(x) for x >= 0 whose derivative at exactly 0 is taken as 0 instead of +inf (a convention, as
     relu'(0) = 0): it keeps gradients finite at sigma_a = 0, the edge of the domain."""
     return jnp.sqrt(x)
 
 
 @_safe_sqrt.defjvp
-def _safe_sqrt_jvp(primals, tangents):
+def _safe_sqrt_jvp(primals: tuple[Array], tangents: tuple[Array]) -> tuple[Array, Array]:
     (x,), (t,) = primals, tangents
     y = jnp.sqrt(x)
     pos = x > 0
@@ -87,21 +95,21 @@ def _safe_sqrt_jvp(primals, tangents):
 
 
 @jax.custom_jvp
-def _one_plus_sqrt_exp(s):
+def _one_plus_sqrt_exp(s: Array) -> Array:
     """(1 + sqrt(s)) exp(-sqrt(s)) for s >= 0, with the exact derivative -exp(-sqrt(s))/2 (finite at s = 0)."""
     q = jnp.sqrt(s)
     return (1.0 + q) * jnp.exp(-q)
 
 
 @_one_plus_sqrt_exp.defjvp
-def _one_plus_sqrt_exp_jvp(primals, tangents):
+def _one_plus_sqrt_exp_jvp(primals: tuple[Array], tangents: tuple[Array]) -> tuple[Array, Array]:
     (s,), (t,) = primals, tangents
     q = jnp.sqrt(s)
     e = jnp.exp(-q)
     return (1.0 + q) * e, -0.5 * e * t
 
 
-def _dipole_geometry(sigma_a, sigma_s_prime, eta):
+def _dipole_geometry(sigma_a: ArrayLike, sigma_s_prime: ArrayLike, eta: ArrayLike) -> tuple[Array, Array, Array, Array]:
     """alpha', sigma_tr^2, z_r, z_v of Eq. (4) (lengths in mm, coefficients in mm^-1)."""
     sigma_a = jnp.asarray(sigma_a)
     sigma_s_prime = jnp.asarray(sigma_s_prime)
@@ -113,15 +121,13 @@ def _dipole_geometry(sigma_a, sigma_s_prime, eta):
     return alpha, sigma_tr2, z_r, z_v
 
 
-def _check_coefficients(sigma_a, sigma_s_prime, eta):
+def _check_coefficients(sigma_a: ArrayLike, sigma_s_prime: ArrayLike, eta: ArrayLike) -> None:
     check_range("sigma_a", sigma_a, 0.0, float("inf"), hi_open=True, unit="mm^-1")
     check_range("sigma_s_prime", sigma_s_prime, 0.0, float("inf"), lo_open=True, hi_open=True, unit="mm^-1")
     check_range("eta", eta, 1.0, float("inf"), hi_open=True)
 
 
-def dipole_profile(
-    r: ArrayLike, sigma_a: ArrayLike, sigma_s_prime: ArrayLike, eta: ArrayLike
-) -> Float[Array, "..."]:
+def dipole_profile(r: ArrayLike, sigma_a: ArrayLike, sigma_s_prime: ArrayLike, eta: ArrayLike) -> Float[Array, "..."]:
     r"""Diffuse reflectance profile R_d(r) of the dipole, Eq. (4), in mm^-2.
 
     .. math:: R_d(r) = \frac{\alpha'}{4\pi}\Big[z_r(1+\sigma_{tr}d_r)\frac{e^{-\sigma_{tr}d_r}}{d_r^3}
@@ -132,13 +138,16 @@ def dipole_profile(
         sigma_a: absorption coefficient, mm^-1 (>= 0).
         sigma_s_prime: reduced scattering coefficient, mm^-1 (> 0).
         eta: relative refractive index (>= 1).
+
+    Returns:
+        R_d(r) in mm^-2, broadcast over the inputs.
     """
     check_range("r", r, 0.0, float("inf"), hi_open=True, unit="mm")
     _check_coefficients(sigma_a, sigma_s_prime, eta)
     r = jnp.asarray(r)
     alpha, sigma_tr2, z_r, z_v = _dipole_geometry(sigma_a, sigma_s_prime, eta)
 
-    def pole(z):
+    def pole(z: Array) -> Array:
         d2 = r * r + z * z
         d = jnp.sqrt(d2)
         return z * _one_plus_sqrt_exp(sigma_tr2 * d2) / (d2 * d)
@@ -146,7 +155,7 @@ def dipole_profile(
     return alpha / (4.0 * math.pi) * (pole(z_r) + pole(z_v))
 
 
-def _expm1_ratio(x):
+def _expm1_ratio(x: Array) -> Array:
     """(1 - e^{-x})/x for x >= 0, equal to 1 at x = 0 (double where)."""
     small = x == 0
     xs = jnp.where(small, 1.0, x)
@@ -154,7 +163,7 @@ def _expm1_ratio(x):
 
 
 @jax.custom_jvp
-def _disk_pole(a, z, s):
+def _disk_pole(a: Array, z: Array, s: Array) -> Array:
     r"""One pole's share of the disk integral, :math:`P = e^{-\sigma z} - z e^{-\sigma d}/d`, with
     :math:`\sigma = \sqrt{s}` (s = sigma_tr^2) and d = sqrt(a^2 + z^2).
 
@@ -173,7 +182,7 @@ def _disk_pole(a, z, s):
 
 
 @_disk_pole.defjvp
-def _disk_pole_jvp(primals, tangents):
+def _disk_pole_jvp(primals: tuple[Array, Array, Array], tangents: tuple[Array, Array, Array]) -> tuple[Array, Array]:
     r"""Partial derivatives of P, each written as a sum of terms of one sign:
 
     * dP/da = z a (1 + sigma d) e^{-sigma d} / d^3 (= 2 pi a times this pole's share of R_d, as it must);
@@ -197,9 +206,7 @@ def _disk_pole_jvp(primals, tangents):
     return p, dp_da * ta + dp_dz * tz + dp_ds * ts
 
 
-def dipole_disk(
-    radius: ArrayLike, sigma_a: ArrayLike, sigma_s_prime: ArrayLike, eta: ArrayLike
-) -> Float[Array, "..."]:
+def dipole_disk(radius: ArrayLike, sigma_a: ArrayLike, sigma_s_prime: ArrayLike, eta: ArrayLike) -> Float[Array, "..."]:
     r"""Diffuse reflectance of a centred disk, :math:`\int_0^a R_d(r)\,2\pi r\,dr`, in closed form (dimensionless).
 
     .. math:: \frac{\alpha'}{2}\sum_{z\in\{z_r,z_v\}}\Big[e^{-\sigma_{tr}z}
@@ -210,7 +217,12 @@ def dipole_disk(
 
     Args:
         radius: disk radius a, mm (> 0, may be ``inf``).
-        sigma_a, sigma_s_prime: mm^-1. eta: relative index.
+        sigma_a: absorption coefficient, mm^-1 (>= 0).
+        sigma_s_prime: reduced scattering coefficient, mm^-1 (> 0).
+        eta: relative refractive index (>= 1).
+
+    Returns:
+        The disk's diffuse reflectance, dimensionless, broadcast over the inputs.
     """
     check_range("radius", radius, 0.0, float("inf"), unit="mm")
     _check_coefficients(sigma_a, sigma_s_prime, eta)
@@ -230,6 +242,13 @@ def total_from_albedo(alpha: ArrayLike, eta: ArrayLike) -> Float[Array, "..."]:
 
     .. math:: R = \frac{\alpha'}{2}\big(e^{-u} + e^{-\kappa u}\big),\quad u = \sigma_{tr}z_r = \sqrt{3(1-\alpha')},
               \quad \kappa = 1 + 4A/3.
+
+    Args:
+        alpha: reduced albedo alpha' = sigma_s'/(sigma_a + sigma_s'), in [0, 1].
+        eta: relative refractive index (>= 1).
+
+    Returns:
+        R, dimensionless, broadcast over the inputs.
     """
     check_range("alpha", alpha, 0.0, 1.0)
     check_range("eta", eta, 1.0, float("inf"), hi_open=True)
@@ -237,7 +256,7 @@ def total_from_albedo(alpha: ArrayLike, eta: ArrayLike) -> Float[Array, "..."]:
     return _total_from_albedo_unchecked(alpha, eta)
 
 
-def _total_from_albedo_unchecked(alpha, eta):
+def _total_from_albedo_unchecked(alpha: Array, eta: ArrayLike) -> Array:
     u = _safe_sqrt(3.0 * (1.0 - alpha))
     kappa = _kappa(eta)
     return 0.5 * alpha * (jnp.exp(-u) + jnp.exp(-kappa * u))
@@ -249,7 +268,16 @@ def dipole_total(sigma_a: ArrayLike, sigma_s_prime: ArrayLike, eta: ArrayLike) -
 
     Near sigma_a = 0 the total falls as -sqrt(sigma_a): its true derivative in sigma_a is -inf at exactly 0. There
     the gradient follows the convention of :func:`_safe_sqrt` (d sqrt/dx = 0 at x = 0), leaving only the
-    alpha' term, -R/sigma_s'; it is exact for every sigma_a > 0. Fitters keep sigma_a > 0 by reparametrisation."""
+    alpha' term, -R/sigma_s'; it is exact for every sigma_a > 0. Fitters keep sigma_a > 0 by reparametrisation.
+
+    Args:
+        sigma_a: absorption coefficient, mm^-1 (>= 0).
+        sigma_s_prime: reduced scattering coefficient, mm^-1 (> 0).
+        eta: relative refractive index (>= 1).
+
+    Returns:
+        The total diffuse reflectance, dimensionless, broadcast over the inputs.
+    """
     _check_coefficients(sigma_a, sigma_s_prime, eta)
     alpha, sigma_tr2, z_r, z_v = _dipole_geometry(sigma_a, sigma_s_prime, eta)
     sigma_tr = _safe_sqrt(sigma_tr2)
@@ -261,7 +289,7 @@ def dipole_total(sigma_a: ArrayLike, sigma_s_prime: ArrayLike, eta: ArrayLike) -
 _SQRT3 = math.sqrt(3.0)
 
 
-def _total_of_u(u, kappa):
+def _total_of_u(u: Array, kappa: Array) -> tuple[Array, Array]:
     """R(u) and dR/du with alpha' = 1 - u^2/3, u in [0, sqrt 3]."""
     alpha = 1.0 - u * u / 3.0
     e1 = jnp.exp(-u)
@@ -271,14 +299,14 @@ def _total_of_u(u, kappa):
     return 0.5 * alpha * s, 0.5 * (-(2.0 / 3.0) * u * s + alpha * ds)
 
 
-def _solve_u(total, kappa, iterations: int = 40):
+def _solve_u(total: Array, kappa: Array, iterations: int = 40) -> Array:
     """Safeguarded Newton (bisection fallback) for R(u) = total on [0, sqrt 3]; R is decreasing in u."""
     lo = jnp.zeros_like(total)
     hi = jnp.full_like(total, _SQRT3)
     # Start from the small-u expansion R ~ 1 - (1 + kappa) u / 2, clamped into the bracket.
     u = jnp.clip(2.0 * (1.0 - total) / (1.0 + kappa), 0.0, _SQRT3)
 
-    def body(_, state):
+    def body(_: int, state: tuple[Array, Array, Array]) -> tuple[Array, Array, Array]:
         u, lo, hi = state
         r, dr = _total_of_u(u, kappa)
         f = r - total
@@ -292,15 +320,16 @@ def _solve_u(total, kappa, iterations: int = 40):
         u_new = jnp.where(f == 0, u, u_new)
         return u_new, lo, hi
 
-    u, _, _ = jax.lax.fori_loop(0, iterations, body, (u, lo, hi))
+    # (fori_loop is untyped: its result has the type of its initial state)
+    u, _, _ = cast("tuple[Array, Array, Array]", jax.lax.fori_loop(0, iterations, body, (u, lo, hi)))
     return u
 
 
-def _kappa(eta):
+def _kappa(eta: ArrayLike) -> Array:
     return 1.0 + (4.0 / 3.0) * _boundary_a(eta)
 
 
-def _polish_small_albedo(alpha, total, kappa, steps: int = 5):
+def _polish_small_albedo(alpha: Array, total: Array, kappa: Array, steps: int = 5) -> Array:
     """Newton steps in alpha' itself where alpha' < 1/2: 1 - u^2/3 cancels as u -> sqrt 3 (alpha' -> 0),
     whereas R ~ alpha' there, so steps on R(alpha') restore the relative precision of a small alpha'. The start
     is off by ~eps in absolute terms, so one (quadratic) step leaves ~eps^2, which is still large next to an
@@ -320,14 +349,14 @@ def _polish_small_albedo(alpha, total, kappa, steps: int = 5):
 
 
 @jax.custom_jvp
-def _albedo_from_total(total, eta):
+def _albedo_from_total(total: Array, eta: Array) -> Array:
     kappa = _kappa(eta)
     u = _solve_u(total, kappa)
     return _polish_small_albedo(1.0 - u * u / 3.0, total, kappa)
 
 
 @_albedo_from_total.defjvp
-def _albedo_from_total_jvp(primals, tangents):
+def _albedo_from_total_jvp(primals: tuple[Array, Array], tangents: tuple[Array, Array]) -> tuple[Array, Array]:
     total, eta = primals
     t_total, t_eta = tangents
     kappa, t_kappa = jax.jvp(_kappa, (eta,), (t_eta,))
@@ -349,6 +378,9 @@ def albedo_from_total(total: ArrayLike, eta: ArrayLike) -> Float[Array, "..."]:
     Args:
         total: total diffuse reflectance in [0, 1).
         eta: relative refractive index (>= 1).
+
+    Returns:
+        alpha', dimensionless, in [0, 1), broadcast over the inputs.
     """
     check_range("total", total, 0.0, 1.0, hi_open=True)
     check_range("eta", eta, 1.0, float("inf"), hi_open=True)

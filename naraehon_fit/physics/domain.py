@@ -1,3 +1,4 @@
+# pyright: reportUnknownMemberType=false
 """Domain checks for concrete inputs.
 
 Every public function of the forward model accepts JAX tracers (under ``jit``, ``vmap`` and ``grad``) as well as
@@ -10,22 +11,21 @@ from __future__ import annotations
 
 import math
 
-import jax
 import numpy as np
+from jax.core import Tracer
+from jaxtyping import ArrayLike
 
 __all__ = ["check_range", "is_concrete"]
 
 
-def is_concrete(x) -> bool:
+def is_concrete(x: object) -> bool:
     """True when ``x`` holds values that can be inspected now (not a tracer)."""
-    if isinstance(x, jax.core.Tracer):
-        return False
-    return True
+    return not isinstance(x, Tracer)
 
 
 def check_range(
     name: str,
-    x,
+    x: ArrayLike | None,
     lo: float = -math.inf,
     hi: float = math.inf,
     *,

@@ -1,3 +1,4 @@
+# pyright: reportUnknownMemberType=false
 """Unpolarised Fresnel reflectance of a smooth dielectric interface, Eq. (7) of the paper (corrected)."""
 
 from __future__ import annotations
@@ -7,11 +8,12 @@ from jaxtyping import Array, ArrayLike, Float
 
 from naraehon_fit.physics.domain import check_range
 
-__all__ = ["fresnel_dielectric"]
+__all__ = ["fresnel_dielectric", "fresnel_unchecked"]
 
 
-def _fresnel_unchecked(c, eta):
-    """Eq. (7) for c = cos of the angle of incidence in [-1, 1] and relative index eta >= 1.
+def fresnel_unchecked(c: ArrayLike, eta: ArrayLike) -> Float[Array, "..."]:
+    """Eq. (7) for c = cos of the angle of incidence in [-1, 1] and relative index eta >= 1, without the domain
+    check of :func:`fresnel_dielectric` (for the other terms of the model, which evaluate it inside traced code).
 
     A negative ``c`` means incidence from the optically dense side, where the relative index is 1/eta
     (the convention of pbrt's ``FrDielectric``); total internal reflection then gives F = 1.
@@ -60,4 +62,4 @@ def fresnel_dielectric(cos_theta: ArrayLike, eta: ArrayLike) -> Float[Array, "..
     """
     check_range("cos_theta", cos_theta, -1.0, 1.0)
     check_range("eta", eta, 1.0, float("inf"), hi_open=True)
-    return _fresnel_unchecked(cos_theta, eta)
+    return fresnel_unchecked(cos_theta, eta)

@@ -1,16 +1,24 @@
+# pyright: reportUnknownMemberType=false
 """Measurement geometry."""
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Literal
+from typing import Literal, SupportsFloat, cast
 
 import numpy as np
 
 __all__ = ["Geometry"]
 
 Kind = Literal["bidirectional", "hemispherical"]
+
+
+def _number(v: object) -> float | None:
+    """``float(v)`` for an int, a float or a NumPy integer or floating scalar (not a bool); None otherwise."""
+    if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
+        return None
+    return float(cast("SupportsFloat", v))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -33,27 +41,30 @@ class Geometry:
     spot_radius_mm: float | None = None
     kind: Kind = "bidirectional"
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for name in ("incidence_deg", "view_deg"):
             v = getattr(self, name)
-            if not isinstance(v, (int, float, np.floating, np.integer)) or isinstance(v, bool):
+            x = _number(v)
+            if x is None:
                 raise ValueError(f"Geometry.{name} must be a number of degrees, got {v!r}")
-            if not (0.0 <= float(v) < 90.0):
+            if not (0.0 <= x < 90.0):
                 raise ValueError(f"Geometry.{name}={v} is outside its valid range [0, 90) degrees")
-            object.__setattr__(self, name, float(v))
+            object.__setattr__(self, name, x)
         a = self.azimuth_deg
-        if not isinstance(a, (int, float, np.floating, np.integer)) or isinstance(a, bool) or not math.isfinite(a):
+        x = _number(a)
+        if x is None or not math.isfinite(x):
             raise ValueError(f"Geometry.azimuth_deg must be a finite number of degrees, got {a!r}")
-        if not (-360.0 <= float(a) <= 360.0):
+        if not (-360.0 <= x <= 360.0):
             raise ValueError(f"Geometry.azimuth_deg={a} is outside its valid range [-360, 360] degrees")
-        object.__setattr__(self, "azimuth_deg", float(a))
+        object.__setattr__(self, "azimuth_deg", x)
         r = self.spot_radius_mm
         if r is not None:
-            if not isinstance(r, (int, float, np.floating, np.integer)) or isinstance(r, bool):
+            x = _number(r)
+            if x is None:
                 raise ValueError(f"Geometry.spot_radius_mm must be a number of mm or None, got {r!r}")
-            if not (float(r) > 0.0):
+            if not (x > 0.0):
                 raise ValueError(f"Geometry.spot_radius_mm={r} is outside its valid range (0, inf] mm (None = wide)")
-            object.__setattr__(self, "spot_radius_mm", float(r))
+            object.__setattr__(self, "spot_radius_mm", x)
         if self.kind not in ("bidirectional", "hemispherical"):
             raise ValueError(f"Geometry.kind={self.kind!r}: valid values are 'bidirectional' and 'hemispherical'")
 
@@ -71,5 +82,6 @@ class Geometry:
         wo = np.array([math.sin(to) * math.cos(ph), math.sin(to) * math.sin(ph), math.cos(to)])
         return wi, wo
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, float | str | None]:
+        """The fields by name (degrees, mm), as configs and fit.json hold them."""
         return dataclasses.asdict(self)

@@ -1,3 +1,4 @@
+# pyright: reportUnknownMemberType=false
 """Microfacet terms: Beckmann distribution (Eq. 8), V-cavity shadowing (Eq. 6), Torrance--Sparrow BRDF (Eq. 5)."""
 
 from __future__ import annotations
@@ -7,12 +8,13 @@ import warnings
 from typing import Literal
 
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from naraehon_fit.physics.domain import check_range
-from naraehon_fit.physics.fresnel import _fresnel_unchecked
+from naraehon_fit.physics.fresnel import fresnel_unchecked
 
-__all__ = ["beckmann", "vcavity_shadowing", "torrance_sparrow", "Normalization", "check_normalization"]
+__all__ = ["Normalization", "beckmann", "check_normalization", "torrance_sparrow", "vcavity_shadowing"]
 
 Normalization = Literal["unit", "paper"]
 
@@ -24,7 +26,14 @@ _PAPER_WARNING = (
 
 
 def check_normalization(normalization: str) -> float:
-    """Return the constant factor of Eq. (8) for a normalization name (warns for ``"paper"``)."""
+    """The constant factor k of Eq. (8) for a normalization name: 1/pi for ``"unit"``, 1 for ``"paper"``.
+
+    Args:
+        normalization: ``"unit"`` or ``"paper"`` (Eq. 8 as printed: warns with a ``UserWarning``).
+
+    Returns:
+        k, in sr^-1 units of the density.
+    """
     if normalization == "unit":
         return 1.0 / math.pi
     if normalization == "paper":
@@ -40,14 +49,14 @@ def check_normalization(normalization: str) -> float:
 _D_ZERO = 2000.0
 
 
-def _beckmann_tan2(tan2, m, factor):
+def _beckmann_tan2(tan2: Array, m: ArrayLike, factor: float) -> Array:
     """Beckmann D from t = tan^2(delta) >= 0 (finite): D = k (1 + t)^2 exp(-t/m^2) / m^2, since
     1/cos^4 = (1 + t)^2, evaluated in log space (no overflow of (1 + t)^2 or 1/m^2)."""
     log_d = -tan2 / (m * m) - 2.0 * jnp.log(m) + 2.0 * jnp.log1p(tan2)
     return factor * jnp.exp(log_d)
 
 
-def _beckmann_unchecked(c, m, factor):
+def _beckmann_unchecked(c: ArrayLike, m: ArrayLike, factor: float) -> Array:
     """Beckmann D for c = cos(delta) = n.h and roughness m; 0 for c <= 0 and where it underflows.
 
     tan^2(delta)/m^2 > _D_ZERO  <=>  c^2 (1 + _D_ZERO m^2) < 1, tested on c so that tan^2 is never formed there."""
@@ -92,14 +101,23 @@ def vcavity_shadowing(
                   \frac{2(n\cdot h)(n\cdot\omega_i)}{\omega_o\cdot h}\Big\}
 
     (omega_o.h = omega_i.h for the half vector, MODEL.md note 5). Clamped below at 0: a direction below the
-    horizon is fully shadowed. Returns 0 where o.h <= 0.
+    horizon is fully shadowed.
+
+    Args:
+        n_dot_h: cosine between the normal and the half vector, in [-1, 1].
+        n_dot_o: cosine between the normal and the viewing direction, in [-1, 1].
+        n_dot_i: cosine between the normal and the light direction, in [-1, 1].
+        o_dot_h: cosine between the viewing direction and the half vector, in [-1, 1].
+
+    Returns:
+        G in [0, 1], dimensionless; 0 where o.h <= 0.
     """
     for name, v in (("n_dot_h", n_dot_h), ("n_dot_o", n_dot_o), ("n_dot_i", n_dot_i), ("o_dot_h", o_dot_h)):
         check_range(name, v, -1.0, 1.0)
     return _vcavity_unchecked(n_dot_h, n_dot_o, n_dot_i, o_dot_h)
 
 
-def _vcavity_unchecked(n_dot_h, n_dot_o, n_dot_i, o_dot_h):
+def _vcavity_unchecked(n_dot_h: ArrayLike, n_dot_o: ArrayLike, n_dot_i: ArrayLike, o_dot_h: ArrayLike) -> Array:
     """Eq. (6) as min(1, q/(o.h)), clamped at 0, with q = min(2 (n.h)(n.o), 2 (n.h)(n.i)): the ratio is formed
     only where it is selected (0 < q < o.h), so neither the value nor the gradient divides by a tiny o.h that
     min() discards."""
@@ -113,7 +131,7 @@ def _vcavity_unchecked(n_dot_h, n_dot_o, n_dot_i, o_dot_h):
     return jnp.where(ratio, g_ratio, jnp.where(ok & (q >= o_dot_h), 1.0, 0.0))
 
 
-def _half_vector(wi, wo):
+def _half_vector(wi: Array, wo: Array) -> Array:
     s = wi + wo
     n2 = jnp.sum(s * s, axis=-1, keepdims=True)
     ok = n2 > 0
@@ -122,7 +140,7 @@ def _half_vector(wi, wo):
     return h
 
 
-def _torrance_sparrow_unchecked(wi, wo, m, eta, factor):
+def _torrance_sparrow_unchecked(wi: ArrayLike, wo: ArrayLike, m: ArrayLike, eta: ArrayLike, factor: float) -> Array:
     wi = jnp.asarray(wi)
     wo = jnp.asarray(wo)
     wi, wo = jnp.broadcast_arrays(wi, wo)
@@ -131,7 +149,7 @@ def _torrance_sparrow_unchecked(wi, wo, m, eta, factor):
     # (float64) or ~3e-4 rad (float32) of the horizon) are treated as on the horizon, f_r = 0: normalising
     # their tiny half vector would overflow the gradient.
     s0 = wi + wo
-    above = above & (jnp.sum(s0 * s0, axis=-1) > jnp.finfo(jnp.result_type(s0, float)).eps)
+    above = above & (jnp.sum(s0 * s0, axis=-1) > np.finfo(jnp.result_type(s0, float)).eps)
     # Below the horizon f_r = 0: compute on the normal instead (double where), so that no gradient of the
     # discarded branch (e.g. normalising wi + wo ~ 0 for opposite grazing directions) can be inf or NaN.
     normal = jnp.zeros_like(wi).at[..., 2].set(1.0)
@@ -153,7 +171,7 @@ def _torrance_sparrow_unchecked(wi, wo, m, eta, factor):
     sxy2 = jnp.where(live, sxy2, 0.0)
     d = jnp.where(live, _beckmann_tan2(sxy2 / (sz * sz), m, factor), 0.0)
     g = _vcavity_unchecked(n_dot_h, co, ci, o_dot_h)
-    f = _fresnel_unchecked(jnp.clip(o_dot_h, 0.0, 1.0), eta)
+    f = fresnel_unchecked(jnp.clip(o_dot_h, 0.0, 1.0), eta)
     fr = d * g * f / (4.0 * ci * co)
     return jnp.where(above, fr, 0.0)
 
@@ -170,7 +188,8 @@ def torrance_sparrow(
     .. math:: f_r(\omega_i, \omega_o) = \frac{D(h)\,G\,F(\omega_i\cdot h)}{4 (n\cdot\omega_i)(n\cdot\omega_o)}
 
     Args:
-        wi, wo: unit direction vectors of shape (..., 3), pointing away from the surface; the normal is +z.
+        wi: unit direction of the light, shape (..., 3), pointing away from the surface; the normal is +z.
+        wo: unit direction of the viewer, shape (..., 3), pointing away from the surface.
         roughness: Beckmann m (> 0).
         eta: relative refractive index (>= 1).
         normalization: of the Beckmann distribution, ``"unit"`` or ``"paper"``.

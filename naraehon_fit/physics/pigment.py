@@ -1,3 +1,4 @@
+# pyright: reportUnknownMemberType=false
 """The pigment model: one parameter set per pigment, a spectrum per grain size (section 4-3 of the paper).
 
 A grain law (:mod:`naraehon_fit.physics.grains`) turns the parameters at the reference size into those of a grain
@@ -20,6 +21,7 @@ from naraehon_fit.errors import InputError
 from naraehon_fit.physics.geometry import Geometry
 from naraehon_fit.physics.grains import GrainLaw, get_law, roughness_from_grain
 from naraehon_fit.physics.reflectance import reflectance_factor
+from naraehon_fit.physics.rho_dt_table import in_table_domain, table_domain
 
 __all__ = ["PigmentParameters", "law_terms", "predict_spectrum", "resolve_rho_dt_method"]
 
@@ -49,14 +51,23 @@ class PigmentParameters:
     beta: Float[Array, ""]
     k: Float[Array, ""]
     gamma: Float[Array, ""]
-    d_ref_um: float = dataclasses.field(metadata=dict(static=True))
+    d_ref_um: float = dataclasses.field(metadata={"static": True})
 
 
 def law_terms(
     params: PigmentParameters, law: str | GrainLaw, grain_size_um: ArrayLike
 ) -> tuple[Float[Array, "..."] | float, Float[Array, "..."] | float]:
     """(sigma_s' multiplier, darkening factor) of ``law`` at ``grain_size_um`` (µm), with the law's exponent taken
-    from ``params`` (see :meth:`naraehon_fit.physics.grains.GrainLaw.terms`)."""
+    from ``params`` (see :meth:`naraehon_fit.physics.grains.GrainLaw.terms`).
+
+    Arguments:
+        params: the pigment's parameters (their exponents ``k`` and ``gamma``, and ``d_ref_um``).
+        law: a registered grain law or its name.
+        grain_size_um: the grain size d, µm (> 0).
+
+    Returns:
+        (sigma_s' multiplier, darkening factor), dimensionless.
+    """
     g = get_law(law)
     exponent = None if g.exponent is None else getattr(params, g.exponent)
     return g.terms(grain_size_um, params.d_ref_um, exponent)
@@ -110,12 +121,19 @@ def resolve_rho_dt_method(
 
     ``auto`` takes the table (:func:`naraehon_fit.optics.rho_dt_table`) when every direction whose rho_dt is
     needed (incidence, and view for bidirectional geometries) and the whole eta interval lie inside its domain,
-    else the quadrature; ``table`` demands it and raises :class:`InputError` naming what lies outside."""
-    from naraehon_fit.physics.rho_dt_table import in_table_domain, table_domain
+    else the quadrature; ``table`` demands it and raises :class:`InputError` naming what lies outside.
 
+    Arguments:
+        option: the config's ``model.rho_dt``.
+        geometries: the geometries of the fit's measurements.
+        eta_interval: the bounds of the fitted refractive index.
+
+    Returns:
+        ``"table"`` or ``"quadrature"``.
+    """
     if option == "quadrature":
         return "quadrature"
-    outside = []
+    outside: list[str] = []
     for g in geometries:
         angles = [g.incidence_deg] + ([g.view_deg] if g.kind == "bidirectional" else [])
         for a in angles:

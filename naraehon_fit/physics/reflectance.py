@@ -1,3 +1,4 @@
+# pyright: reportUnknownMemberType=false
 """The measurement prediction: reflectance factor of a pigment layer for a Geometry (Eqs. 2--8)."""
 
 from __future__ import annotations
@@ -7,14 +8,12 @@ import math
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
-from naraehon_fit.physics.geometry import Geometry
 from naraehon_fit.physics.dipole import dipole_disk, dipole_total
-from naraehon_fit.physics.microfacet import torrance_sparrow
-from naraehon_fit.physics.rho_dt import rho_dt, rho_dt_hemispherical_average
-from naraehon_fit.physics.microfacet import Normalization
-from naraehon_fit.physics.rho_dt import Method
+from naraehon_fit.physics.geometry import Geometry
+from naraehon_fit.physics.microfacet import Normalization, torrance_sparrow
+from naraehon_fit.physics.rho_dt import Method, rho_dt, rho_dt_hemispherical_average
 
-__all__ = ["reflectance_factor", "reflectance_components"]
+__all__ = ["reflectance_components", "reflectance_factor"]
 
 
 def reflectance_components(
@@ -44,18 +43,22 @@ def reflectance_components(
 
     Args:
         geometry: the measurement geometry.
-        sigma_a, sigma_s_prime: absorption and reduced scattering coefficients, mm^-1 (arrays over wavelength).
+        sigma_a: absorption coefficient, mm^-1 (an array over wavelength).
+        sigma_s_prime: reduced scattering coefficient, mm^-1 (an array over wavelength).
         eta: relative refractive index (scalar, or per wavelength).
         roughness: Beckmann m of the boundary.
         normalization: of the Beckmann distribution.
         rho_dt_method: how rho_dt of the incident and viewing directions is evaluated (:func:`~.optics.rho_dt`:
             ``quadrature``, ``table`` or ``auto``); the hemispherical average always uses the quadrature.
+
+    Returns:
+        (specular, subsurface), dimensionless reflectance factors broadcast to a common shape.
     """
-    if not isinstance(geometry, Geometry):
+    if not isinstance(geometry, Geometry):  # pyright: ignore[reportUnnecessaryIsInstance] (callers from untyped code)
         raise TypeError(f"geometry must be a naraehon_fit.Geometry, got {type(geometry).__name__}")
     wi, wo = geometry.directions()
     cos_i = math.cos(math.radians(geometry.incidence_deg))
-    if geometry.wide:
+    if geometry.spot_radius_mm is None or geometry.wide:
         diffuse = dipole_total(sigma_a, sigma_s_prime, eta)
     else:
         diffuse = dipole_disk(geometry.spot_radius_mm, sigma_a, sigma_s_prime, eta)
@@ -71,7 +74,8 @@ def reflectance_components(
     else:
         specular = 1.0 - t_i
         subsurface = t_i * rho_dt_hemispherical_average(roughness, eta, normalization) * diffuse
-    return jnp.broadcast_arrays(specular, subsurface)
+    specular, subsurface = jnp.broadcast_arrays(specular, subsurface)
+    return specular, subsurface
 
 
 def reflectance_factor(
@@ -89,7 +93,20 @@ def reflectance_factor(
 
     The sum of :func:`reflectance_components`, the subsurface part multiplied by ``darkening``, the grain law's
     :math:`(d_{ref}/d)^k` (section 4-3; 1 for no grain law). Broadcasts over wavelength arrays of sigma_a and
-    sigma_s'. Dimensionless. ``rho_dt_method`` as in :func:`reflectance_components`.
+    sigma_s'.
+
+    Args:
+        geometry: the measurement geometry.
+        sigma_a: absorption coefficient, mm^-1 (an array over wavelength).
+        sigma_s_prime: reduced scattering coefficient, mm^-1 (an array over wavelength).
+        eta: relative refractive index (scalar, or per wavelength).
+        roughness: Beckmann m of the boundary.
+        normalization: of the Beckmann distribution (Eq. 8): ``"unit"`` or ``"paper"``.
+        darkening: the grain law's factor of the subsurface part (dimensionless).
+        rho_dt_method: as in :func:`reflectance_components`.
+
+    Returns:
+        The reflectance factor, dimensionless, broadcast over the inputs.
     """
     specular, subsurface = reflectance_components(
         geometry, sigma_a, sigma_s_prime, eta, roughness, normalization, rho_dt_method=rho_dt_method

@@ -1,3 +1,4 @@
+# pyright: reportUnknownMemberType=false
 r"""Directional transmittance of the rough dielectric boundary, Eq. (3), by kink-split quadrature in slope space.
 
 Eq. (3) is :math:`\rho_{dt}(\omega_o) = 1 - \int f_r(\omega_o, \omega_i)\cos\theta_i\,d\omega_i` with the
@@ -36,16 +37,19 @@ Accuracy and cost of the settings: ``benchmarks/bench_rho_dt.py`` and BENCHMARKS
 from __future__ import annotations
 
 import functools
+import itertools
 import math
 from typing import Literal
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from naraehon_fit.physics.domain import check_range
-from naraehon_fit.physics.fresnel import _fresnel_unchecked
+from naraehon_fit.physics.fresnel import fresnel_unchecked
 from naraehon_fit.physics.microfacet import Normalization, check_normalization
+from naraehon_fit.physics.rho_dt_table import rho_dt_table, table_domain
 
 Method = Literal["quadrature", "table", "auto"]
 
@@ -67,27 +71,27 @@ _F32_COS_FLOOR = 1e-4
 _F64_COS_FLOOR = 1e-10
 
 
-@functools.lru_cache(maxsize=None)
-def _gauss_legendre01(n: int):
+@functools.cache
+def _gauss_legendre01(n: int) -> tuple[np.ndarray, np.ndarray]:
     """Gauss--Legendre nodes and weights on [0, 1]."""
     x, w = np.polynomial.legendre.leggauss(n)
     return 0.5 * (x + 1.0), 0.5 * w
 
 
-@functools.lru_cache(maxsize=None)
-def _tau_rule(n: int):
+@functools.cache
+def _tau_rule(n: int) -> tuple[np.ndarray, np.ndarray]:
     """Nodes s(t) = (1 - cos(pi t))/2 and weights w ds/dt of the end-smoothing map on [0, 1]."""
     t, w = _gauss_legendre01(n)
     return 0.5 * (1.0 - np.cos(np.pi * t)), w * 0.5 * np.pi * np.sin(np.pi * t)
 
 
-def _safe_sqrt(x):
+def _safe_sqrt(x: Array) -> Array:
     """sqrt(max(x, 0)) with a finite gradient at 0 (double where)."""
     pos = x > 0
     return jnp.where(pos, jnp.sqrt(jnp.where(pos, x, 1.0)), 0.0)
 
 
-def _phi_of(x, a, b):
+def _phi_of(x: Array, a: Array, b: Array) -> Array:
     """Azimuth phi in [0, pi] at which o.h = a cos(phi) + b equals x (0 above the range, pi below it)."""
     live = a > 0
     u = jnp.where(live, (x - b) / jnp.where(live, a, 1.0), jnp.sign(x - b) * 2.0)
@@ -96,7 +100,7 @@ def _phi_of(x, a, b):
     return jnp.where(inside, acos, jnp.where(u >= 1, 0.0, math.pi))
 
 
-def _tau_breakpoints(c, s, m, dtype, n_fill: int):
+def _tau_breakpoints(c: Array, s: Array, m: Array, dtype: jnp.dtype, n_fill: int) -> Array:
     """Sorted split points of [0, T] in tau, shape (..., 8 + n_fill): 0, six critical or fill points, n_fill
     fill points, T."""
     beta = jnp.arctan2(s, c)
@@ -119,13 +123,13 @@ def _tau_breakpoints(c, s, m, dtype, n_fill: int):
     t_end = (1.0 + s) / cs
     tau_end = jnp.where(cpos, t_end * t_end / m2, jnp.inf)
     top = jnp.minimum(tau_end, jnp.asarray(TAU_CUT, dtype))
-    pts = []
+    critical: list[Array] = []
     for t, active in tans:
         tau = t * t / m2
-        pts.append(jnp.where(active & (tau < top), tau, top))
+        critical.append(jnp.where(active & (tau < top), tau, top))
     zero = jnp.zeros_like(top)[..., None]
     tops = jnp.broadcast_to(top[..., None], top.shape + (n_fill + 1,))
-    pts = jnp.sort(jnp.concatenate([zero, jnp.stack(pts, axis=-1), tops], axis=-1), axis=-1)
+    pts = jnp.sort(jnp.concatenate([zero, jnp.stack(critical, axis=-1), tops], axis=-1), axis=-1)
     # The slots of critical points that this geometry does not have (sorted to the top end as copies of T)
     # and n_fill more points split the widest gaps, one at a time, measured in w = log(tau) + _W_LIN tau:
     # geometric where the integrand varies on the scale of the (small) critical tau themselves, linear where
@@ -149,7 +153,7 @@ def _tau_breakpoints(c, s, m, dtype, n_fill: int):
     return pts
 
 
-def _reflected_fraction(cos_o, m, eta, n_tau: int, n_phi: int, n_fill: int):
+def _reflected_fraction(cos_o: Array, m: Array, eta: Array, n_tau: int, n_phi: int, n_fill: int) -> Array:
     r"""\int f_r(\omega_o, \omega_i) cos(theta_i) d\omega_i for the unit Beckmann distribution (module docstring)."""
     dtype = jnp.result_type(cos_o, m, eta, float)
     c = jnp.asarray(cos_o, dtype)
@@ -202,14 +206,14 @@ def _reflected_fraction(cos_o, m, eta, n_tau: int, n_phi: int, n_fill: int):
     sp = jnp.asarray(sp, dtype)
     wp = jnp.asarray(wp, dtype)
     inner = 0.0
-    for p0, p1 in zip(phi_edges[:-1], phi_edges[1:]):
+    for p0, p1 in itertools.pairwise(phi_edges):
         width = p1 - p0
         phi = p0 + width * sp
         x = a * jnp.cos(phi) + b
         t1 = x / (cs * ch)
         t3 = (4.0 * ch * x - 2.0 * ce) / cs
         g_term = jnp.maximum(jnp.minimum(jnp.minimum(t1, 2.0), t3), 0.0)
-        f = _fresnel_unchecked(jnp.clip(x, 0.0, 1.0), ee)
+        f = fresnel_unchecked(jnp.clip(x, 0.0, 1.0), ee)
         inner = inner + width[..., 0] * jnp.sum(f * g_term * wp, axis=-1)
     return jnp.sum(wtau * inner, axis=-1) / math.pi
 
@@ -243,7 +247,7 @@ def rho_dt(
         n_phi: Gauss--Legendre nodes on each of the 3 azimuthal pieces between kinks.
         n_fill: extra split points of the slope axis, placed in its widest gaps.
         method: ``"quadrature"`` (default: the integral above), ``"table"`` (the shipped piecewise Chebyshev
-            table of this quadrature, :mod:`._rho_dt_table`: within ~2e-8 of it for theta <= 75 deg and
+            table of this quadrature, :mod:`naraehon_fit.physics.rho_dt_table`: within ~2e-8 of it for theta <= 75 deg and
             eta in [1, 3], ~10x cheaper to evaluate and far cheaper to compile and differentiate) or ``"auto"``
             (the table where cos_theta and eta are concrete and inside its domain, else the quadrature).
 
@@ -256,8 +260,6 @@ def rho_dt(
     if method == "auto":
         method = "table" if _table_applies(cos_theta, eta) else "quadrature"
     if method == "table":
-        from naraehon_fit.physics.rho_dt_table import rho_dt_table
-
         return 1.0 - (factor * math.pi) * (1.0 - rho_dt_table(cos_theta, roughness, eta))
     check_range("cos_theta", cos_theta, 0.0, 1.0)
     check_range("roughness", roughness, 0.0, float("inf"), lo_open=True, hi_open=True)
@@ -271,12 +273,8 @@ def rho_dt(
     return 1.0 - (factor * math.pi) * _reflected_fraction(c, m, e, n_tau, n_phi, n_fill)
 
 
-def _table_applies(cos_theta, eta) -> bool:
+def _table_applies(cos_theta: ArrayLike, eta: ArrayLike) -> bool:
     """Whether cos_theta and eta are concrete and inside the table's domain (``method="auto"``)."""
-    import jax
-
-    from naraehon_fit.physics.rho_dt_table import table_domain
-
     try:
         c = np.asarray(cos_theta, dtype=np.float64)
         e = np.asarray(eta, dtype=np.float64)
@@ -284,7 +282,9 @@ def _table_applies(cos_theta, eta) -> bool:
         return False
     d = table_domain()
     return bool(
-        c.size and e.size and np.all((c >= d["cos_theta"][0]) & (c <= d["cos_theta"][1]))
+        c.size
+        and e.size
+        and np.all((c >= d["cos_theta"][0]) & (c <= d["cos_theta"][1]))
         and np.all((e >= d["eta"][0]) & (e <= d["eta"][1]))
     )
 
@@ -302,7 +302,20 @@ def rho_dt_hemispherical_average(
     r"""Cosine-weighted hemispherical average :math:`2\int_0^1 \rho_{dt}(\mu)\,\mu\,d\mu` (dimensionless), Eq. (3).
 
     It is the factor that a directional--hemispherical (integrating-sphere) measurement applies to the light
-    leaving the subsurface term. Gauss--Legendre with ``n_mu`` nodes in mu = cos(theta)."""
+    leaving the subsurface term. Gauss--Legendre with ``n_mu`` nodes in mu = cos(theta).
+
+    Args:
+        roughness: Beckmann m (> 0).
+        eta: relative refractive index (>= 1).
+        normalization: of the Beckmann distribution, ``"unit"`` or ``"paper"``.
+        n_mu: Gauss--Legendre nodes in mu.
+        n_tau: as in :func:`rho_dt`.
+        n_phi: as in :func:`rho_dt`.
+        n_fill: as in :func:`rho_dt`.
+
+    Returns:
+        The average, dimensionless, broadcast over ``roughness`` and ``eta``.
+    """
     mu, w = _gauss_legendre01(n_mu)
     m = jnp.asarray(roughness)[..., None]
     e = jnp.asarray(eta)[..., None]

@@ -1,5 +1,6 @@
+# pyright: reportUnknownMemberType=false
 r"""Tabulated directional transmittance rho_dt(cos theta, m, eta) of Eq. (3): a piecewise Chebyshev interpolant
-of the kink-split quadrature of :mod:`._rho_dt`.
+of the kink-split quadrature of :mod:`naraehon_fit.physics.rho_dt`.
 
 Why: the quadrature evaluates ~3800 integrand points per direction; inside a fit it is traced, differentiated
 and compiled many times over, and that dominates compile and run time. The table replaces it by a tensor-product
@@ -16,16 +17,17 @@ built by evaluating the quadrature (default orders) at the Chebyshev points of t
 Outside the ln m range the limits of rho_dt are used: below m = 1e-4 the smooth-boundary value (rho_dt - its
 m -> 0 limit is O(m^2), below 1e-8 there), above m = 1000 the tail 1 - rho_dt ~ 1/m^2, scaled from there.
 
-Accuracy and cost against the quadrature: BENCHMARKS.md ("rho_dt"); ``tests/test_rho_dt_table.py`` checks it at
-random points of the domain, gradients included. The table is data shipped with the package
-(``naraehon_fit/data/rho_dt_table.npz``); rebuild it with ``python -m naraehon_fit.physics.rho_dt_table``.
+Accuracy and cost against the quadrature: BENCHMARKS.md ("rho_dt"); ``tests/physics/test_rho_dt_table.py`` checks it
+at random points of the domain, gradients included. The table is data shipped with the package
+(``naraehon_fit/data/rho_dt_table.npz``); this module only evaluates it (the patch edges and coefficients are read
+from the file). It is built by ``python tools/build_rho_dt_table.py``.
 """
 
 from __future__ import annotations
 
 import functools
 import importlib.resources
-import math
+from typing import cast
 
 import jax
 import jax.numpy as jnp
@@ -34,15 +36,10 @@ from jaxtyping import Array, ArrayLike, Float
 
 from naraehon_fit.physics.domain import check_range
 
-__all__ = ["rho_dt_table", "table_domain", "in_table_domain"]
+__all__ = ["in_table_domain", "rho_dt_table", "table_domain"]
 
 TABLE_FILE = "rho_dt_table.npz"
 
-# The layout the builder uses (the loader reads everything from the file itself).
-_THETA_SPLITS_DEG = (75.0, 60.0, 45.0, 0.0)
-_LNM_EDGES = (math.log(1e-4), -6.9, -4.6, -3.45, -2.3, -1.15, 0.0, 1.15, 2.3, 3.45, 4.6, math.log(1000.0))
-_ETA_EDGES = (1.0, 1.04, 1.1, 1.3, 1.75, 3.0)
-_N = 16
 # Above this many points the general (traced cos theta) evaluation runs in batches, to bound the memory of the
 # gathered coefficient blocks (N^3 per point).
 _BATCH = 2048
@@ -74,7 +71,7 @@ def in_table_domain(cos_theta: float, eta_lo: float, eta_hi: float) -> bool:
     return bool(c0 <= cos_theta <= c1 and e0 <= eta_lo and eta_hi <= e1)
 
 
-def _clenshaw(a, x):
+def _clenshaw(a: Array, x: Array) -> Array:
     """sum_k a[..., k] T_k(x) by Clenshaw's recurrence, ``x`` broadcasting against ``a[..., 0]``.
 
     The same polynomial as contracting the coefficients with the stacked T_0..T_{n-1}(x), but with one output
@@ -88,7 +85,7 @@ def _clenshaw(a, x):
     return a[..., 0] + x * b1 - b2
 
 
-def _locate(v, edges: np.ndarray):
+def _locate(v: Array, edges: np.ndarray) -> tuple[Array, Array]:
     """Patch index and local coordinate in [-1, 1] of v (already inside [edges[0], edges[-1]])."""
     e = jnp.asarray(edges, v.dtype)
     # A handful of edges: comparing against all of them compiles to a few element-wise ops (the default
@@ -115,7 +112,7 @@ def _contract_cos(cos_theta: float) -> np.ndarray:
     return out
 
 
-def _concrete_scalar(x) -> float | None:
+def _concrete_scalar(x: ArrayLike) -> float | None:
     try:
         a = np.asarray(x)
     except (TypeError, jax.errors.TracerArrayConversionError):
@@ -141,7 +138,9 @@ def rho_dt_table(
     """
     t = _table()
     d = table_domain()
-    cos_theta, roughness, eta = (np.asarray(a) if isinstance(a, (list, tuple)) else a for a in (cos_theta, roughness, eta))
+    cos_theta, roughness, eta = (
+        np.asarray(a) if isinstance(a, (list, tuple)) else a for a in (cos_theta, roughness, eta)
+    )
     check_range("cos_theta", cos_theta, *d["cos_theta"])
     check_range("roughness", roughness, 0.0, float("inf"), lo_open=True, hi_open=True)
     check_range("eta", eta, *d["eta"])
@@ -170,7 +169,7 @@ def rho_dt_table(
         c, lnm, e = jnp.broadcast_arrays(c, lnm, e)
         coefs = jnp.asarray(t["coefs"], dtype)  # (P_c, P_m, P_eta, n, n, n)
 
-        def one(args):
+        def one(args: tuple[Array, Array, Array]) -> Array:
             cc, ll, ee = args
             ic, xc = _locate(cc, t["c_edges"])
             im, xm = _locate(ll, lnm_edges)
@@ -180,83 +179,10 @@ def rho_dt_table(
             return _clenshaw(_clenshaw(_clenshaw(block, xe[..., None, None]), xm[..., None]), xc)
 
         shape = c.shape
-        flat = tuple(jnp.ravel(a) for a in (c, lnm, e))
+        flat = (jnp.ravel(c), jnp.ravel(lnm), jnp.ravel(e))
         if flat[0].size > _BATCH:
-            val = jax.lax.map(one, flat, batch_size=_BATCH).reshape(shape)
+            mapped = cast(Array, jax.lax.map(one, flat, batch_size=_BATCH))  # (lax.map is untyped)
+            val = mapped.reshape(shape)
         else:
             val = one(flat).reshape(shape)
     return 1.0 - (1.0 - val) * tail
-
-
-# --- building the table ------------------------------------------------------------------------------------
-
-
-def _patch_nodes(edges: np.ndarray, n: int) -> np.ndarray:
-    """Chebyshev points of the first kind on each patch, shape (P, n)."""
-    x = np.cos(np.pi * (np.arange(n) + 0.5) / n)
-    lo, hi = edges[:-1, None], edges[1:, None]
-    return lo + (hi - lo) * (x[None, :] + 1.0) / 2.0
-
-
-def _values_to_coefs(v: np.ndarray, n: int) -> np.ndarray:
-    """Chebyshev coefficients from values at the first-kind points, along the last axis (discrete orthogonality)."""
-    x = np.cos(np.pi * (np.arange(n) + 0.5) / n)
-    tm = np.cos(np.arange(n)[:, None] * np.arccos(x)[None, :])  # T_j(x_k)
-    w = np.full(n, 2.0 / n)
-    w[0] = 1.0 / n
-    return np.einsum("...k,jk->...j", v, tm) * w
-
-
-def build(path=None, *, batch: int = 16384, progress=print) -> str:
-    """Evaluate the quadrature on every patch's Chebyshev points and write the coefficient file (npz)."""
-    import os
-    import time
-
-    from naraehon_fit.physics.rho_dt import N_FILL, N_PHI, N_TAU, rho_dt
-    from naraehon_fit.outputs.report import atomic_write_bytes
-
-    c_edges = np.cos(np.radians(np.asarray(_THETA_SPLITS_DEG)))
-    lnm_edges = np.asarray(_LNM_EDGES)
-    eta_edges = np.asarray(_ETA_EDGES)
-    n = _N
-    cn, ln, en = _patch_nodes(c_edges, n), _patch_nodes(lnm_edges, n), _patch_nodes(eta_edges, n)
-    cc, mm, ee = np.meshgrid(cn.ravel(), np.exp(ln.ravel()), en.ravel(), indexing="ij")
-    flat = [a.ravel() for a in (cc, mm, ee)]
-    f = jax.jit(lambda c, m, e: rho_dt(c, m, e))
-    out = np.empty(flat[0].size)
-    t0 = time.perf_counter()
-    for s in range(0, out.size, batch):
-        k = min(batch, out.size - s)
-        args = [jnp.asarray(np.pad(a[s : s + k], (0, batch - k), mode="edge"), jnp.float64) for a in flat]
-        out[s : s + k] = np.asarray(f(*args))[:k]
-        progress(f"rho_dt table: {s + k}/{out.size} nodes, {time.perf_counter() - t0:.0f} s")
-    pc, pm, pe = c_edges.size - 1, lnm_edges.size - 1, eta_edges.size - 1
-    v = out.reshape(pc, n, pm, n, pe, n).transpose(0, 2, 4, 1, 3, 5)  # (P_c, P_m, P_eta, n_c, n_m, n_eta)
-    coefs = _values_to_coefs(v, n)  # eta axis
-    coefs = np.moveaxis(_values_to_coefs(np.moveaxis(coefs, -2, -1), n), -1, -2)  # m axis
-    coefs = np.moveaxis(_values_to_coefs(np.moveaxis(coefs, -3, -1), n), -1, -3)  # c axis
-    if path is None:
-        path = os.path.join(os.path.dirname(os.path.dirname(__file__)), "data", TABLE_FILE)
-    import io
-
-    buf = io.BytesIO()
-    np.savez(
-        buf,
-        coefs=coefs,
-        c_edges=c_edges,
-        lnm_edges=lnm_edges,
-        eta_edges=eta_edges,
-        about=np.asarray(
-            "rho_dt(cos theta, m, eta) of Eq. (3), unit Beckmann normalisation: piecewise Chebyshev coefficients "
-            f"(degree {n - 1} per axis) of naraehon_fit.optics.rho_dt (n_tau={N_TAU}, n_phi={N_PHI}, "
-            f"n_fill={N_FILL}) sampled at the first-kind Chebyshev points of each patch; axes cos theta, ln m, eta. "
-            "Computed, not measured: rebuild with `python -m naraehon_fit.physics.rho_dt_table`."
-        ),
-    )
-    atomic_write_bytes(path, buf.getvalue())
-    return path
-
-
-if __name__ == "__main__":
-    jax.config.update("jax_enable_x64", True)
-    print(build())

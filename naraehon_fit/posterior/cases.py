@@ -1,7 +1,7 @@
 """Small SYNTHETIC problems for the posterior's tests, benchmarks and simulation-based calibration.
 
 Everything here is generated, not measured: a series of grain sizes under one geometry, spectra computed by the
-fitter's own forward map (:meth:`naraehon_fit.fit.core.FitProblem.predict_all`, i.e. ``predict_spectrum``) from a
+fitter's own forward map (:meth:`naraehon_fit.fit.FitProblem.predict_all`, i.e. ``predict_spectrum``) from a
 stated truth theta, plus Gaussian noise of a stated std (a relative part and a floor), drawn from a seeded
 numpy generator.
 """
@@ -13,12 +13,12 @@ import dataclasses
 import jax.numpy as jnp
 import numpy as np
 
-from naraehon_fit.fit.core import FitProblem, prepare
+from naraehon_fit.fit import FitOptions, FitProblem, ModelOptions, prepare
 from naraehon_fit.physics.geometry import Geometry
+from naraehon_fit.physics.grains import get_law
 from naraehon_fit.spectra.measurement import Measurement, Provenance
-from naraehon_fit.fit.options import FitOptions, ModelOptions
 
-__all__ = ["small_problem", "with_data", "TRUTH_SMALL"]
+__all__ = ["TRUTH_SMALL", "small_problem", "with_data"]
 
 #: the truth of :func:`small_problem`: per wavelength (450, 500, 550, 600 nm) sigma_a and sigma_s' at d_ref
 #: (mm^-1), a weakly absorbing blue pigment; eta, m_ref, beta fixed.
@@ -34,10 +34,16 @@ TRUTH_SMALL = {
 }
 
 
-def small_problem(spot_radius_mm: float | None, *, rel_noise: float = 0.003, floor: float = 1e-4, seed: int = 0,
-                  grain_law: str = "scattering") -> tuple[FitProblem, np.ndarray, list[Measurement]]:
-    """A 4-wavelength, 3-grain SYNTHETIC problem with eta, m_ref, beta (and gamma) fixed: 8 free parameters,
-    alpha' per wavelength and 4 B-spline coefficients of ln sigma_s'.
+def small_problem(
+    spot_radius_mm: float | None,
+    *,
+    rel_noise: float = 0.003,
+    floor: float = 1e-4,
+    seed: int = 0,
+    grain_law: str = "scattering",
+) -> tuple[FitProblem, np.ndarray, list[Measurement]]:
+    """A 4-wavelength, 3-grain SYNTHETIC problem with eta, m_ref, beta (and the exponent of a law acting on the
+    scattering, gamma) fixed: 8 free parameters, alpha' per wavelength and 4 B-spline coefficients of ln sigma_s'.
 
     Under the ``scattering`` law (default) sigma_s'(d) = sigma_s'_ref (d_ref/d)^gamma with sigma_a fixed, so each
     grain has its own alpha'(d) and length scale: with a finite spot (spot_radius_mm) the three grains fix both
@@ -52,15 +58,23 @@ def small_problem(spot_radius_mm: float | None, *, rel_noise: float = 0.003, flo
     wl = np.asarray(t["wavelength_nm"])
     geom = Geometry(incidence_deg=45.0, view_deg=0.0, azimuth_deg=180.0, spot_radius_mm=spot_radius_mm)
     placeholder = [
-        Measurement(wavelength_nm=wl, values=np.full(wl.shape, 0.5), std=np.full(wl.shape, 0.01), geometry=geom,
-                    grain_size_um=d, sample={"synthetic": True})
+        Measurement(
+            wavelength_nm=wl,
+            values=np.full(wl.shape, 0.5),
+            std=np.full(wl.shape, 0.01),
+            geometry=geom,
+            grain_size_um=d,
+            sample={"synthetic": True},
+        )
         for d in t["grain_sizes_um"]
     ]
     fixed = {"eta": t["eta"], "m_ref": t["m_ref"], "beta": t["beta"]}
-    if grain_law == "scattering":
-        fixed["gamma"] = t["gamma"]
-    model = ModelOptions(grain_law=grain_law, fixed=fixed)
-    fit = FitOptions(wavelength_nm={"start": float(wl[0]), "stop": float(wl[-1]), "step": float(wl[1] - wl[0])})
+    law = get_law(grain_law)
+    if law.acts_on == "scattering" and law.exponent is not None:  # the size exponent of sigma_s' is the truth's
+        fixed[law.exponent] = t[law.exponent]
+    model = ModelOptions.model_validate({"grain_law": grain_law, "fixed": fixed})
+    grid = {"start": float(wl[0]), "stop": float(wl[-1]), "step": float(wl[1] - wl[0])}
+    fit = FitOptions.model_validate({"wavelength_nm": grid})
     problem = prepare(placeholder, model, fit)
     sa, ss = np.asarray(t["sigma_a"]), np.asarray(t["sigma_s_prime"])
     theta = problem.param.theta_from_physical(ss / (sa + ss), ss, {}, np.ones(0))
@@ -68,18 +82,29 @@ def small_problem(spot_radius_mm: float | None, *, rel_noise: float = 0.003, flo
     return problem, theta, ms
 
 
-def with_data(problem: FitProblem, theta: np.ndarray, *, rel_noise: float = 0.003, floor: float = 1e-4,
-              seed: int = 0, std: float | None = None) -> tuple[FitProblem, list[Measurement]]:
+def with_data(
+    problem: FitProblem,
+    theta: np.ndarray,
+    *,
+    rel_noise: float = 0.003,
+    floor: float = 1e-4,
+    seed: int = 0,
+    std: float | None = None,
+) -> tuple[FitProblem, list[Measurement]]:
     """``problem`` with its data replaced by predict_all(theta) + N(0, std^2), std = rel_noise * R + floor (or the
     constant ``std`` when given)."""
     rng = np.random.default_rng(seed)
     clean = np.asarray(problem.predict_all(jnp.asarray(theta)))
-    std = rel_noise * np.abs(clean) + floor if std is None else np.full(clean.shape, float(std))
-    y = clean + std * rng.standard_normal(clean.shape)
+    sd = rel_noise * np.abs(clean) + floor if std is None else np.full(clean.shape, float(std))
+    y = clean + sd * rng.standard_normal(clean.shape)
     ms = [
-        dataclasses.replace(m, values=y[i], std=std[i], sample={"synthetic": True, "seed": seed},
-                            provenance=Provenance(path=f"<synthetic posterior case {i} seed {seed}>", sha256="",
-                                                  format="synthetic"))
+        dataclasses.replace(
+            m,
+            values=y[i],
+            std=sd[i],
+            sample={"synthetic": True, "seed": seed},
+            provenance=Provenance(path=f"<synthetic posterior case {i} seed {seed}>", sha256="", format="synthetic"),
+        )
         for i, m in enumerate(problem.measurements)
     ]
-    return dataclasses.replace(problem, y=y, weight=1.0 / std, measurements=tuple(ms)), ms
+    return dataclasses.replace(problem, y=y, weight=1.0 / sd, measurements=tuple(ms)), ms

@@ -1,23 +1,21 @@
 """Options of the posterior sampling, as they appear under ``posterior:`` in a config file (issue 5).
 
 Unknown keys are errors (``extra="forbid"``). Every default is stated here with its reason; the priors are
-declared in :class:`PriorOptions` and described in :mod:`naraehon_fit.posterior.sampler`.
+declared in :class:`PriorOptions` and described in :mod:`naraehon_fit.posterior.priors`.
 """
 
 from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
-__all__ = ["PosteriorOptions", "PriorOptions", "MeanFreePathPrior", "ConvergenceOptions", "NutsOptions", "MoveOptions"]
+from naraehon_fit.strict import StrictModel
 
-
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+__all__ = ["ConvergenceOptions", "MeanFreePathPrior", "MoveOptions", "NutsOptions", "PosteriorOptions", "PriorOptions"]
 
 
-class MeanFreePathPrior(_Strict):
+class MeanFreePathPrior(StrictModel):
     r"""The prior of the length scale: the fitter's sigma_s'(lambda) at d_ref (mm^-1), through the transport
     scattering mean free path l_s' = 1/sigma_s' (equal to the transport mean free path 1/sigma_t' where the
     absorption is weak, alpha' -> 1). The prior is put on the scattering part because that is what the grains'
@@ -45,7 +43,7 @@ class MeanFreePathPrior(_Strict):
     log_sd: float = Field(default=1.0986122886681098, gt=0)
 
 
-class PriorOptions(_Strict):
+class PriorOptions(StrictModel):
     """The priors (all independent; each is a proper density on its parameter's open interval).
 
     Attributes:
@@ -62,7 +60,7 @@ class PriorOptions(_Strict):
     scalars: Literal["bounds"] = "bounds"
 
 
-class ConvergenceOptions(_Strict):
+class ConvergenceOptions(StrictModel):
     """When to stop sampling (emcee): every parameter has N > ``min_tau_multiple`` * tau and tau changed by less
     than ``tau_rel_change`` since the previous check (emcee's recommendation), checked every ``check_every``
     steps, up to ``max_steps``. A run stopped at the cap is reported as not converged. The estimate of tau made at a
@@ -84,7 +82,7 @@ class ConvergenceOptions(_Strict):
     burn_in_tau: float = Field(default=2.0, ge=0)
 
 
-class NutsOptions(_Strict):
+class NutsOptions(StrictModel):
     """NUTS through blackjax (window adaptation of the step size and a diagonal mass matrix).
 
     Attributes:
@@ -102,7 +100,7 @@ class NutsOptions(_Strict):
     max_rhat: float = Field(default=1.01, gt=1)
 
 
-class MoveOptions(_Strict):
+class MoveOptions(StrictModel):
     r"""One emcee proposal ("move") of the mixture under ``posterior.moves``; at each step emcee picks one move of
     the list at random with probability proportional to its ``weight`` and updates the whole ensemble with it,
     one half against the other. Every move keeps the posterior invariant, so any mixture samples the same
@@ -118,7 +116,7 @@ class MoveOptions(_Strict):
     - ``de_snooker``: the differential-evolution snooker update (ter Braak & Vrugt 2008), a jump along the line
       through x and another walker z: x' = x + gammas e [(z1 - z2) . e], e = (x - z)/|x - z|. Parameter
       ``gammas`` (> 0, default 1.7). Our own vectorised implementation, not emcee 3.1.6's DESnookerMove, which
-      does not leave the posterior invariant (see :func:`naraehon_fit.posterior.sampler._snooker_move_class`).
+      does not leave the posterior invariant (see :class:`naraehon_fit.posterior.moves.SnookerMove`).
 
     Attributes:
         kind: ``stretch``, ``de`` or ``de_snooker``.
@@ -138,8 +136,9 @@ class MoveOptions(_Strict):
         allowed = {"stretch": {"a"}, "de": {"gamma0", "sigma"}, "de_snooker": {"gammas"}}[self.kind]
         wrong = [k for k in ("a", "gamma0", "sigma", "gammas") if getattr(self, k) is not None and k not in allowed]
         if wrong:
-            raise ValueError(f"move kind {self.kind!r} takes {', '.join(sorted(allowed))} (and weight), "
-                             f"not {', '.join(wrong)}")
+            raise ValueError(
+                f"move kind {self.kind!r} takes {', '.join(sorted(allowed))} (and weight), not {', '.join(wrong)}"
+            )
         return self
 
     def params(self) -> dict:
@@ -151,7 +150,7 @@ class MoveOptions(_Strict):
 DEFAULT_MOVES = (MoveOptions(kind="de", weight=0.8), MoveOptions(kind="de_snooker", weight=0.2))
 
 
-class PosteriorOptions(_Strict):
+class PosteriorOptions(StrictModel):
     """The ``posterior:`` section.
 
     Attributes:
@@ -172,17 +171,17 @@ class PosteriorOptions(_Strict):
         thin: keep every ``thin``-th step of the summarised chain; ``auto`` (default): max(1, min tau / 4).
         seed: random seed of the walkers' start and of the sampler (default 0).
         moves: emcee's proposal mixture, a list of :class:`MoveOptions` (default: ``de`` with weight 0.8 and
-            ``de_snooker`` with weight 0.2). Measured on the default gunjo posterior (20 dimensions, 42 walkers;
-            BENCHMARKS.md): emcee's default stretch move alone needed ~19000 steps (max tau ~370) to meet the
-            convergence rule, differential-evolution mixtures 6300-9200 (max tau 92-158), at about the same
-            cost per step; the snooker part (ter Braak & Vrugt 2008) guards against curved posteriors.
+            ``de_snooker`` with weight 0.2). On the default gunjo posterior emcee's default stretch move alone
+            mixed several times slower than differential-evolution mixtures, at about the same cost per step
+            (BENCHMARKS.md, posterior); the snooker part (ter Braak & Vrugt 2008) guards against curved
+            posteriors.
         convergence: the stopping rule.
         nuts: NUTS settings.
         priors: the priors.
         checkpoint_every: steps buffered between writes of the chain to the HDF5 file; ``auto`` (default): every
             second, and at every convergence check (``check_every`` steps). Writing (and H5Fflush-ing) every step
-            doubled the time per step of the default gunjo posterior; a SIGKILL now loses at most the last second
-            of steps, and ``--resume`` continues exactly from the last written one (its random state is stored).
+            doubled the time per step of the default gunjo posterior; a SIGKILL loses at most the last second of
+            steps, and ``--resume`` continues exactly from the last written one (its random state is stored).
         predictive_draws: posterior draws for the predictive band of fit.png (default 200).
         prior_draws: prior draws for the identifiability comparison (default 4000).
         prior_dominated: a quantity whose posterior 68% width exceeds this fraction of its prior's is reported as

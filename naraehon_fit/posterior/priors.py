@@ -1,7 +1,7 @@
 """The priors of the posterior (issue 5), on the fitter's unconstrained coordinates theta.
 
 Every entry of theta is mapped by the fitter onto an open interval through a logistic sigmoid p = s(u)
-(:class:`naraehon_fit.fit.core.Parametrisation`): alpha' = s(u); ln sigma_s' = ln lo + (ln hi - ln lo) s(u) (the fitter's
+(the fit's parametrisation, MODEL.md): alpha' = s(u); ln sigma_s' = ln lo + (ln hi - ln lo) s(u) (the fitter's
 length scale; sigma_a = sigma_s' (1 - alpha')/alpha');
 eta, beta, k, gamma, eta_A, eta_B = lo + (hi - lo) s(u); ln m_ref and ln scale likewise in log. A prior uniform
 on the image interval (uniform alpha', eta, beta, k, gamma; log-uniform sigma_s', m_ref, scale) is, in u,
@@ -24,6 +24,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from naraehon_fit.fit import ETA_B_BOUNDS
 from naraehon_fit.posterior.options import PriorOptions
 
 __all__ = ["Prior", "build_prior"]
@@ -94,7 +95,12 @@ def _scale_block(param) -> str:
 
 
 def build_prior(param, options: PriorOptions) -> Prior:
-    """The prior for a :class:`naraehon_fit.fit.core.Parametrisation` under ``options``."""
+    """The prior of every entry of a fit parametrisation's theta under ``options`` (the module docstring).
+
+    **Arguments:** ``param``: the fit problem's parametrisation (``FitProblem.param``); ``options``: the priors.
+
+    **Returns:** the :class:`Prior`. Raises ``ValueError`` for a parameter block without a prior.
+    """
     m = param.model
     scale_block = _scale_block(param)
     sym = "sigma_s'" if scale_block == "log_sigma_s" else "sigma_t'"
@@ -125,8 +131,6 @@ def build_prior(param, options: PriorOptions) -> Prior:
             b = getattr(m, f"{block}_bounds")
             desc[name] = f"{block} log-uniform on ({b.lo:g}, {b.hi:g})"
         elif block == "eta_B":
-            from naraehon_fit.fit.core import ETA_B_BOUNDS
-
             desc[name] = f"eta_B uniform on ({ETA_B_BOUNDS[0]:g}, {ETA_B_BOUNDS[1]:g}) um^2"
         else:
             key = "eta" if block in ("eta", "eta_A") else block

@@ -6,14 +6,15 @@ import dataclasses
 import json
 import os
 import pathlib
-import tempfile
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
 from naraehon_fit.errors import InputError
+from naraehon_fit.files import write_text_atomic
 from naraehon_fit.physics.geometry import Geometry
+from naraehon_fit.startup.helper import run
 
 __all__ = ["Measurement", "Provenance"]
 
@@ -31,7 +32,7 @@ class Provenance:
         return {"path": self.path, "sha256": self.sha256, "format": self.format, "extra": dict(self.extra)}
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> "Provenance":
+    def from_dict(cls, d: Mapping[str, Any]) -> Provenance:
         return cls(path=d["path"], sha256=d["sha256"], format=d.get("format", ""), extra=dict(d.get("extra", {})))
 
 
@@ -80,7 +81,7 @@ class Measurement:
         """(first, last) wavelength, nm."""
         return float(self.wavelength_nm[0]), float(self.wavelength_nm[-1])
 
-    def resample(self, wavelength_nm, method: str = "linear") -> "Measurement":
+    def resample(self, wavelength_nm, method: str = "linear") -> Measurement:
         """The measurement on another wavelength grid (nm), through colour-science interpolation.
 
         Never extrapolates: a grid reaching beyond the measured range is an :class:`InputError` naming both
@@ -130,12 +131,22 @@ class Measurement:
         }
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any], *, file: str | None = None) -> "Measurement":
+    def from_dict(cls, d: Mapping[str, Any], *, file: str | None = None) -> Measurement:
         """Inverse of :meth:`to_dict`; problems are :class:`InputError` naming the key."""
         if not isinstance(d, Mapping) or d.get("format") != JSON_FORMAT:
-            raise InputError(f"not a naraehon_fit measurement (expected \"format\": \"{JSON_FORMAT}\")", file=file)
-        known = {"format", "version", "wavelength_nm", "values", "std", "geometry", "grain", "grain_size_um",
-                 "sample", "provenance"}
+            raise InputError(f'not a naraehon_fit measurement (expected "format": "{JSON_FORMAT}")', file=file)
+        known = {
+            "format",
+            "version",
+            "wavelength_nm",
+            "values",
+            "std",
+            "geometry",
+            "grain",
+            "grain_size_um",
+            "sample",
+            "provenance",
+        }
         for k in d:
             if k not in known:
                 raise InputError(f"unknown key; valid keys are {sorted(known)}", file=file, key=str(k))
@@ -169,7 +180,7 @@ class Measurement:
         return text
 
     @classmethod
-    def from_json(cls, source: str | os.PathLike) -> "Measurement":
+    def from_json(cls, source: str | os.PathLike) -> Measurement:
         """Read the project's JSON form from a path (or from JSON text starting with ``{``)."""
         if isinstance(source, str) and source.lstrip().startswith("{"):
             text, file = source, None
@@ -190,32 +201,10 @@ JSON_FORMAT = "naraehon_fit.measurement"
 JSON_VERSION = 1
 
 
-def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file in the same folder and ``os.replace``."""
-    path = pathlib.Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix="." + path.name + ".", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
-def write_text_atomic(path: str | os.PathLike, text: str) -> None:
-    """Write ``text`` (UTF-8, ``\\n`` line ends) to ``path`` atomically (:func:`write_bytes_atomic`)."""
-    write_bytes_atomic(path, text.encode("utf-8"))
-
-
 INTERPOLATION_METHODS = ("cubic", "linear", "sprague")
 
 
 def _interpolate(x: np.ndarray, y: np.ndarray, grid: np.ndarray, method: str) -> np.ndarray:
-    from naraehon_fit.startup.helper import run
-
     if method not in INTERPOLATION_METHODS:
         raise InputError(f"interpolation method {method!r}: valid values are {list(INTERPOLATION_METHODS)}")
     if x.size < 2:
@@ -224,13 +213,17 @@ def _interpolate(x: np.ndarray, y: np.ndarray, grid: np.ndarray, method: str) ->
         raise InputError("Sprague interpolation needs uniformly spaced wavelengths; use 'linear' or 'cubic'")
     if method == "sprague" and x.size < 6:
         raise InputError("Sprague interpolation needs at least six wavelengths")
-    # in the fit-pigment helper process when there is one (_offload.py): colour-science is imported there
-    return run(_colour_resample, np.asarray(x, np.float64), np.asarray(y, np.float64), np.asarray(grid, np.float64),
-               method)
+    # in the fit-pigment helper process when there is one (naraehon_fit.startup.helper): colour-science is
+    # imported there
+    return run(
+        _colour_resample, np.asarray(x, np.float64), np.asarray(y, np.float64), np.asarray(grid, np.float64), method
+    )
 
 
 def _colour_resample(x: np.ndarray, y: np.ndarray, grid: np.ndarray, method: str) -> np.ndarray:
     """colour-science's interpolant ``method`` through (x, y) evaluated on ``grid`` (checked by the caller)."""
+    # Imported here, not at the top: colour-science's import is what the helper process overlaps with JAX's
+    # (BENCHMARKS.md, "fit"), so the main process of a command-line fit must not import it.
     from colour import SpectralDistribution
     from colour.algebra import CubicSplineInterpolator, LinearInterpolator, SpragueInterpolator
 
@@ -249,4 +242,3 @@ def _linear_std(x: np.ndarray, s: np.ndarray, grid: np.ndarray) -> np.ndarray:
     t = (grid - x[j]) / (x[j + 1] - x[j])
     t = np.clip(t, 0.0, 1.0)
     return np.sqrt(((1.0 - t) * s[j]) ** 2 + (t * s[j + 1]) ** 2)
-

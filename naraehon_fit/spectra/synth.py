@@ -16,11 +16,11 @@ How a file is made (everything here is an assumption of the generator, not a mea
 3. Counts of a simulated halogen-lamp + CCD spectrometer, 350-1000 nm at 1 nm: dark D = bias + dark current +
    fixed pattern; white W = D + L(lambda) R_white(lambda); sample S = D + L(lambda) R(lambda), L the lamp x
    detector response (3000 K Planck x a silicon-CCD response). Noise: Gaussian with the variance of
-   :class:`naraehon_fit.spectra.readers.CountsNoise` (shot noise, 1 e-/count, plus 15 counts read noise, averaged
+   :class:`naraehon_fit.spectra.counts.CountsNoise` (shot noise, 1 e-/count, plus 15 counts read noise, averaged
    over the scans of each file: 10 for samples, 50 for references). Counts are written with 2 decimals.
 
 Reading a sample back with its dark and white gives (S - D)/(W - D) R_white = R plus noise, with the standard
-deviation propagated from the same noise model (:func:`naraehon_fit.spectra.readers.reduce_counts`).
+deviation propagated from the same noise model (:func:`naraehon_fit.spectra.counts.reduce_counts`).
 """
 
 from __future__ import annotations
@@ -31,7 +31,15 @@ import pathlib
 from collections.abc import Sequence
 from typing import Any
 
+import jax.numpy as jnp
 import numpy as np
+
+from naraehon_fit.files import write_text_atomic
+from naraehon_fit.physics.geometry import Geometry
+from naraehon_fit.physics.grains import grain_size_table
+from naraehon_fit.physics.pigment import PigmentParameters, predict_spectrum
+from naraehon_fit.spectra.counts import CountsNoise, reduce_counts
+from naraehon_fit.spectra.measurement import Measurement, Provenance
 
 __all__ = [
     "GEOMETRY",
@@ -54,7 +62,13 @@ __all__ = [
 NATIVE_NM = (350.0, 1000.0, 1.0)
 
 #: the goniophotometer (paper section 3): 1 mm pinhole -> 0.5 mm spot radius; 45/0 degrees is an ASSUMPTION.
-GEOMETRY = {"incidence_deg": 45.0, "view_deg": 0.0, "azimuth_deg": 180.0, "spot_radius_mm": 0.5, "kind": "bidirectional"}
+GEOMETRY = {
+    "incidence_deg": 45.0,
+    "view_deg": 0.0,
+    "azimuth_deg": 180.0,
+    "spot_radius_mm": 0.5,
+    "kind": "bidirectional",
+}
 
 #: counts noise model (electrons per count, read noise, electronic bias; scans averaged per file kind).
 NOISE = {"gain_e_per_count": 1.0, "read_noise_counts": 15.0, "bias_counts": 1500.0}
@@ -140,13 +154,11 @@ def _canonical(name: str) -> str:
 
 def native_wavelengths_nm() -> np.ndarray:
     a, b, s = NATIVE_NM
-    return a + s * np.arange(int(round((b - a) / s)) + 1)
+    return a + s * np.arange(round((b - a) / s) + 1)
 
 
 def grain_sizes_um(pigment: str) -> dict[int, float]:
     """Grain number -> size (µm) of a series: Table 1, or :data:`ASSUMED_SIZES_UM` for #5 and #6."""
-    from naraehon_fit.physics.grains import grain_size_table
-
     table = grain_size_table()
     return {g: float(table[g]) if g in table else ASSUMED_SIZES_UM[g] for g in TRUTH[_canonical(pigment)]["grains"]}
 
@@ -168,10 +180,6 @@ def sigma_s_truth(pigment: str, wavelength_nm) -> np.ndarray:
 
 def truth_parameters(pigment: str, wavelength_nm):
     """The truth as :class:`naraehon_fit.PigmentParameters` on any wavelength grid (nm)."""
-    import jax.numpy as jnp
-
-    from naraehon_fit.physics.pigment import PigmentParameters
-
     name = _canonical(pigment)
     t = TRUTH[name]
     return PigmentParameters(
@@ -251,8 +259,6 @@ def lamp_response_counts(wavelength_nm) -> np.ndarray:
 
 
 def _noise():
-    from naraehon_fit.spectra.readers import CountsNoise
-
     return CountsNoise(**NOISE)
 
 
@@ -262,9 +268,6 @@ def _rng(seed: int, pigment: str) -> np.random.Generator:
 
 def _simulate_counts(pigment: str, seed: int, noise: bool):
     """True and recorded counts of dark, white and every sample of a series (dict), on the native grid."""
-    from naraehon_fit.physics.geometry import Geometry
-    from naraehon_fit.physics.pigment import predict_spectrum
-
     name = _canonical(pigment)
     wl = native_wavelengths_nm()
     rng = _rng(seed, name)
@@ -299,10 +302,6 @@ def make_series(pigment_name: str, *, noise: bool = True, seed: int = 0, wavelen
     exactly :func:`predict_spectrum` of the truth, with the std the noise model gives the noise-free counts.
     ``wavelength_nm``: a grid (nm) to resample onto (linear; within 350-1000 nm); default the native 1 nm grid.
     """
-    from naraehon_fit.physics.geometry import Geometry
-    from naraehon_fit.spectra.measurement import Measurement, Provenance
-    from naraehon_fit.spectra.readers import reduce_counts
-
     name = _canonical(pigment_name)
     wl, D, W, samples = _simulate_counts(name, seed, noise)
     rw = white_reflectance(wl)
@@ -330,16 +329,16 @@ def make_series(pigment_name: str, *, noise: bool = True, seed: int = 0, wavelen
 
 
 # ---------------------------------------------------------------------------------------------------------------
-# writing the files
+# writing the files (they name the generator by its public name, naraehon_fit.synth)
 def _oceanview_text(kind: str, title: str, wl: np.ndarray, counts: np.ndarray, scans: int, serial: str) -> str:
     lines = [
         f"Data from {title} Node",
         "",
-        "# SYNTHETIC DATA, NOT A MEASUREMENT: generated by naraehon_fit.spectra.synth (python -m naraehon_fit.synth)",
+        "# SYNTHETIC DATA, NOT A MEASUREMENT: generated by naraehon_fit.synth (python -m naraehon_fit.synth)",
         f"# {kind}: simulated raw counts of a halogen-lamp goniophotometer, forward model predict_spectrum",
         "# and truth parameters in truth.json; noise: shot (1 e-/count) + 15 counts read noise",
         "Date: Thu Jan 01 00:00:00 UTC 2026",
-        "User: naraehon_fit.spectra.synth (SYNTHETIC)",
+        "User: naraehon_fit.synth (SYNTHETIC)",
         f"Spectrometer: {serial}",
         "Trigger mode: 0",
         f"Integration Time (sec): {INTEGRATION_S:.6E}",
@@ -358,8 +357,6 @@ def _oceanview_text(kind: str, title: str, wl: np.ndarray, counts: np.ndarray, s
 def write_example_set(out_dir: str | pathlib.Path, seed: int = 0) -> list[pathlib.Path]:
     """Write every series' files, the white-standard reflectance and truth.json into ``out_dir``
     (atomically, file by file). Returns the paths written."""
-    from naraehon_fit.spectra.measurement import write_text_atomic
-
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written = []
@@ -372,7 +369,7 @@ def write_example_set(out_dir: str | pathlib.Path, seed: int = 0) -> list[pathli
     serial = "SYN00000 (SYNTHETIC)"
     truth_all = {
         "description": "SYNTHETIC example set of naraehon_fit: truth parameters the files were generated from",
-        "generator": "naraehon_fit.spectra.synth.write_example_set",
+        "generator": "naraehon_fit.synth.write_example_set",
         "seed": int(seed),
         "noise_model": {**NOISE, "scans": SCANS, "white_peak_counts": WHITE_PEAK_COUNTS},
         "white_reflectance_file": "white_standard_reflectance.csv",
@@ -380,17 +377,28 @@ def write_example_set(out_dir: str | pathlib.Path, seed: int = 0) -> list[pathli
     }
     for name in SERIES:
         t = TRUTH[name]
-        wl_, D, W, samples = _simulate_counts(name, seed, noise=True)
-        put(f"dark_{t['file_stem']}.txt", _oceanview_text("dark reference", f"dark_{t['file_stem']}", wl, D, SCANS["dark"], serial))
-        put(f"white_{t['file_stem']}.txt", _oceanview_text("white reference", f"white_{t['file_stem']}", wl, W, SCANS["white"], serial))
+        _, D, W, samples = _simulate_counts(name, seed, noise=True)
+        put(
+            f"dark_{t['file_stem']}.txt",
+            _oceanview_text("dark reference", f"dark_{t['file_stem']}", wl, D, SCANS["dark"], serial),
+        )
+        put(
+            f"white_{t['file_stem']}.txt",
+            _oceanview_text("white reference", f"white_{t['file_stem']}", wl, W, SCANS["white"], serial),
+        )
         for g, s in samples.items():
             stem = f"{t['file_stem']}_{g:02d}"
-            put(f"{stem}.txt", _oceanview_text(f"{name} grain #{g} ({s['grain_size_um']:g} um)", stem, wl, s["S"], SCANS["sample"], serial))
+            put(
+                f"{stem}.txt",
+                _oceanview_text(
+                    f"{name} grain #{g} ({s['grain_size_um']:g} um)", stem, wl, s["S"], SCANS["sample"], serial
+                ),
+            )
         truth_all["series"][name] = truth_dict(name)
     rw = white_reflectance(wl)
     put(
         "white_standard_reflectance.csv",
-        "# SYNTHETIC: reflectance of the simulated white standard, naraehon_fit.spectra.synth.white_reflectance\n"
+        "# SYNTHETIC: reflectance of the simulated white standard, naraehon_fit.synth.white_reflectance\n"
         "# unit: fraction\nwavelength_nm,reflectance\n" + "".join(f"{w:.2f},{r:.10f}\n" for w, r in zip(wl, rw)),
     )
     put("truth.json", json.dumps(truth_all, indent=1) + "\n")

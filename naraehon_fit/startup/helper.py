@@ -1,16 +1,17 @@
 """A helper process for the colour-science and matplotlib work of a command-line fit.
 
-Why: a ``fit-pigment`` run spends ~1.3 s importing JAX and ~1 s importing colour-science (which imports its
-plotting module, matplotlib and scipy.interpolate with it). Neither import can overlap the other inside one
+Why: a ``fit-pigment`` run spends much of its time importing JAX and colour-science (which imports its plotting
+module, matplotlib and scipy.interpolate with it); BENCHMARKS.md, "fit", measures both and what this saves. Neither import can overlap the other inside one
 process (both hold the interpreter lock), but on a machine with two cores a second process can import colour
 while this one imports JAX. The ``fit-pigment`` launcher (``naraehon_fit_cli``) starts that process before it
 imports this package; the command line then hands it the three jobs that need colour or matplotlib:
 resampling the measured spectra onto the fit grid, CIEDE2000, and rendering ``fit.png``.
 
 Everything else sees only :func:`run` and :func:`submit`: with no helper active (the Python API, notebooks,
-tests calling ``_cli.main``) they call the function here, in this process. With one active they send the
+tests calling ``naraehon_fit.cli.main``) they call the function here, in this process. With one active they send the
 function's module and name and its arguments (pickled) to the helper, which runs the very same function (it
-imports the package's numpy-only modules, not its ``__init__``, which would import JAX). A helper that fails
+imports the package's numpy-only modules, not the packages' ``__init__``, which would import JAX: see
+``naraehon_fit_cli.bare``). A helper that fails
 to start, dies or answers with an error is dropped and the work is done here instead: the results do not
 depend on where they were computed.
 
@@ -32,10 +33,15 @@ import warnings
 from collections.abc import Callable, Iterator
 from typing import Any
 
-__all__ = ["Helper", "run", "submit", "using", "status"]
+__all__ = ["Helper", "run", "status", "submit", "using"]
 
 # Modules whose functions the helper may run: numpy/colour/matplotlib only, no JAX (checked by a test).
-ALLOWED_MODULES = ("naraehon_fit.spectra.measurement", "naraehon_fit.outputs.report", "naraehon_fit.startup.helper")
+ALLOWED_MODULES = (
+    "naraehon_fit.spectra.measurement",
+    "naraehon_fit.outputs.colour",
+    "naraehon_fit.outputs.plots",
+    "naraehon_fit.startup.helper",
+)
 # What the helper imports while the main process imports JAX.
 PRELOAD = ("numpy", "colour", "matplotlib", "matplotlib.figure")
 # The longest wait for one answer (s); beyond it the helper is dropped and the work done locally.
@@ -59,7 +65,7 @@ def _read_exact(fd: int, n: int, deadline: float | None) -> bytes:
         sel.register(fd, selectors.EVENT_READ)
     try:
         while got < n:
-            if sel is not None:
+            if sel is not None and deadline is not None:
                 left = deadline - time.monotonic()
                 if left <= 0 or not sel.select(left):
                     raise TimeoutError("the helper process did not answer in time")
@@ -132,7 +138,10 @@ class Helper:
             while ticket not in self._answers:
                 if self.failure is not None:
                     return False, self.failure
-                got, ok, value, caught = _recv(self.process.stdout.fileno(), time.monotonic() + ANSWER_TIMEOUT_S)
+                stdout = self.process.stdout
+                if stdout is None:
+                    raise OSError("the helper process has no output pipe")
+                got, ok, value, caught = _recv(stdout.fileno(), time.monotonic() + ANSWER_TIMEOUT_S)
                 self._pending.remove(got)
                 self._answers[got] = (ok, value, caught)
         except (OSError, EOFError, TimeoutError, pickle.UnpicklingError, ValueError) as e:
@@ -162,8 +171,12 @@ class Helper:
 
     def summary(self) -> dict[str, Any]:
         """For fit.json's timings: whether the helper did the work, how many calls, how long we waited."""
-        return {"used": self.calls > 0 and self.failure is None, "calls": self.calls,
-                "wait_s": self.wait_s, "failure": self.failure}
+        return {
+            "used": self.calls > 0 and self.failure is None,
+            "calls": self.calls,
+            "wait_s": self.wait_s,
+            "failure": self.failure,
+        }
 
 
 def loaded_modules() -> list[str]:
@@ -255,7 +268,7 @@ def serve() -> int:
             try:
                 if module not in ALLOWED_MODULES:
                     raise PermissionError(f"module {module!r} is not one the helper runs")
-                fn = importlib.import_module(module)
+                fn: Any = importlib.import_module(module)
                 for part in qualname.split("."):
                     fn = getattr(fn, part)
                 answer = (ticket, True, fn(*args, **kwargs))

@@ -8,7 +8,7 @@ later process, calls the deserialised program instead: no tracing, and the XLA c
 one the persistent cache holds.
 
 The cache is used only where JAX's persistent compilation cache is configured (``jax_compilation_cache_dir``:
-the command line turns it on, see ``_cli.compilation_cache_dir``); its files go to a ``naraehon_fit_programs``
+the command line turns it on, see :mod:`naraehon_fit.startup.jax_cache`); its files go to a ``naraehon_fit_programs``
 folder inside that directory. A program is keyed by everything that goes into it: the caller's description of
 the problem (its static structure and constants), the shapes and dtypes of the arguments, the source of this
 package and its data tables, the versions of jax, jaxlib, optimistix, equinox and lineax, the x64 flag and the
@@ -24,12 +24,14 @@ import hashlib
 import importlib.metadata
 import pathlib
 from collections.abc import Callable, Iterable
+from typing import Any
 
 import jax
+from jax import export
 
-from naraehon_fit.spectra.measurement import write_bytes_atomic
+from naraehon_fit.files import write_bytes_atomic
 
-_PACKAGE = pathlib.Path(__file__).resolve().parent
+_PACKAGE = pathlib.Path(__file__).resolve().parents[1]  # naraehon_fit/
 _DEPENDENCIES = ("jax", "jaxlib", "optimistix", "equinox", "lineax")
 SUBDIR = "naraehon_fit_programs"
 MAX_PROGRAMS = 64  # the most recently used programs kept (each ~0.5 MB for the gunjo fit)
@@ -37,7 +39,7 @@ MAX_PROGRAMS = 64  # the most recently used programs kept (each ~0.5 MB for the 
 
 def program_cache_dir() -> pathlib.Path | None:
     """The folder of cached programs, or None where JAX's persistent compilation cache is off."""
-    d = jax.config.jax_compilation_cache_dir
+    d = jax.config.jax_compilation_cache_dir  # pyright: ignore[reportAttributeAccessIssue] (a jax flag)
     if not d:
         return None
     return pathlib.Path(d) / SUBDIR
@@ -59,7 +61,8 @@ def _environment_digest() -> str:
         except importlib.metadata.PackageNotFoundError:  # pragma: no cover - all are dependencies
             version = "?"
         h.update(f"{name}={version}".encode())
-    h.update(f"x64={jax.config.jax_enable_x64};backend={jax.default_backend()}".encode())
+    x64 = jax.config.jax_enable_x64  # pyright: ignore[reportAttributeAccessIssue] (a jax flag)
+    h.update(f"x64={x64};backend={jax.default_backend()}".encode())
     return h.hexdigest()
 
 
@@ -92,7 +95,7 @@ def _prune(where: pathlib.Path, keep: int = MAX_PROGRAMS) -> None:
 
 
 def call_cached(
-    make: Callable[[], Callable],
+    make: Callable[[], Any],
     parts: Iterable[bytes | str],
     *args,
     stats: dict | None = None,
@@ -109,8 +112,6 @@ def call_cached(
     Returns:
         The function's outputs.
     """
-    from jax import export
-
     where = program_cache_dir()
     info = stats if stats is not None else {}
     if where is None:
@@ -124,7 +125,7 @@ def call_cached(
             info["program_cache"] = "hit"
             _touch(path)
             return out
-        except Exception:  # a truncated or incompatible file: trace again and replace it
+        except Exception:  # noqa: BLE001 - a truncated or incompatible file: trace again and replace it
             path.unlink(missing_ok=True)
     # The program is only ever read back by this installation (the key holds every version), so the custom
     # calls' cross-version compatibility that jax.export checks for does not matter here.

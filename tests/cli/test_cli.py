@@ -11,13 +11,11 @@ import numpy as np
 import pytest
 import yaml
 
-from naraehon_fit import synth
 from naraehon_fit.cli.main import main
-from naraehon_fit.physics.pigment import predict_spectrum
+from naraehon_fit.fit import load_fit
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
 GUNJO = REPO / "configs" / "gunjo.yaml"
-
 
 
 def _small_config(tmp_path: pathlib.Path, **fit) -> pathlib.Path:
@@ -68,7 +66,7 @@ def test_fit_writes_complete_fit_json(fitted):
 def test_predict_reproduces_fitted_spectrum_and_physics(fitted, capsys):
     """predict at a fitted grain size gives the fitted model spectrum; the spectrum also equals the forward
     model evaluated from the parameters written in fit.json (two routes to the same number)."""
-    rc, out = fitted
+    _, out = fitted
     doc = json.loads((out / "fit.json").read_text())
     s = doc["spectra"][2]
     capsys.readouterr()
@@ -77,19 +75,31 @@ def test_predict_reproduces_fitted_spectrum_and_physics(fitted, capsys):
     np.testing.assert_allclose(got["values"], s["model"], rtol=1e-9)
     assert got["wavelength_nm"] == doc["wavelength_nm"]
     # csv on another grid inside the fit range
-    assert main(["predict", "--fit", str(out / "fit.json"), "--grain-size-um", "20", "--wavelengths", "450:650:50",
-                 "--format", "csv"]) == 0
+    assert (
+        main(
+            [
+                "predict",
+                "--fit",
+                str(out / "fit.json"),
+                "--grain-size-um",
+                "20",
+                "--wavelengths",
+                "450:650:50",
+                "--format",
+                "csv",
+            ]
+        )
+        == 0
+    )
     lines = capsys.readouterr().out.strip().splitlines()
     assert lines[0] == "wavelength_nm,value" and len(lines) == 6
     # an unmeasured, finer grain is brighter under the fitted law (the paper's trend)
-    import naraehon_fit as nf
-
-    fm = nf.load_fit(out / "fit.json")
+    fm = load_fit(out / "fit.json")
     assert np.mean(fm.predict(3.0)) > np.mean(fm.predict(100.0))
 
 
 def test_predict_errors(fitted, tmp_path, capsys):
-    rc, out = fitted
+    _, out = fitted
     assert main(["predict", "--fit", str(out / "fit.json"), "--grain-size-um", "-1"]) == 2
     assert main(["predict", "--fit", str(out / "fit.json"), "--grain-size-um", "5", "--wavelengths", "300:800:10"]) == 2
     assert main(["predict", "--fit", str(tmp_path / "missing.json"), "--grain-size-um", "5"]) == 2
@@ -117,7 +127,26 @@ def test_fit_failure_exit_1_and_nothing_written(tmp_path):
 
 
 def test_usage_error_exit_2():
-    r = subprocess.run([sys.executable, "-m", "naraehon_fit.cli.main", "--bogus"], capture_output=True, text=True)
+    r = subprocess.run(
+        [sys.executable, "-m", "naraehon_fit.cli.main", "--bogus"], capture_output=True, text=True, check=False
+    )
     assert r.returncode == 2
-    r = subprocess.run([sys.executable, "-m", "naraehon_fit.cli.main", "predict"], capture_output=True, text=True)
+    r = subprocess.run(
+        [sys.executable, "-m", "naraehon_fit.cli.main", "predict"], capture_output=True, text=True, check=False
+    )
     assert r.returncode == 2
+
+
+def test_quiet_still_prints_errors(tmp_path, capsys):
+    """--quiet silences progress and summaries, never an error: a bad config exits 2 with its message on stderr
+    (the key path and line the config's reader names) and nothing on stdout."""
+    cfg = _small_config(tmp_path)
+    doc = yaml.safe_load(cfg.read_text())
+    doc["fit"]["bogus_key"] = 1
+    cfg.write_text(yaml.safe_dump(doc))
+    capsys.readouterr()
+    assert main(["--config", str(cfg), "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    got = capsys.readouterr()
+    assert "input error" in got.err and "fit.bogus_key" in got.err and "unknown key" in got.err, got.err
+    assert got.out == ""
+    assert not (tmp_path / "o").exists()

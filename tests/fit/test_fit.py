@@ -15,15 +15,9 @@ import pytest
 
 from naraehon_fit import synth
 from naraehon_fit.errors import InputError
-from naraehon_fit.fit.core import (
-    FitFailed,
-    _bspline_basis,
-    _residual_function,
-    fit_grid,
-    fit_pigment,
-    prepare,
-)
+from naraehon_fit.fit import FitFailed, fit_grid, fit_pigment, prepare, residual_function
 from naraehon_fit.fit.options import FitOptions, ModelOptions
+from naraehon_fit.fit.transforms import bspline_basis
 
 WL = np.arange(400.0, 701.0, 10.0)
 PIGMENT = "gunjo-artificial"
@@ -105,12 +99,14 @@ def test_structured_jacobian_matches_forward_mode():
         ModelOptions(grain_law="scattering", spectral_basis="bspline", n_basis=4, scattering_basis="grid"),
     ):
         prob = prepare(ms, opts, FitOptions(wavelength_nm={"start": 400, "stop": 700, "step": 50}))
-        res, plain, jac = _residual_function(prob)
+        res, plain, jac = residual_function(prob)
         theta = jnp.asarray(np.random.default_rng(3).normal(0.0, 0.7, prob.param.size))
         y, w = jnp.asarray(prob.y), jnp.asarray(prob.weight) * 1.7
         j_ref = jax.jacfwd(plain)(theta, y, w)
         np.testing.assert_allclose(jac(theta, y, w), j_ref, rtol=1e-10, atol=1e-12 * float(jnp.abs(j_ref).max()))
-        np.testing.assert_allclose(jax.jacfwd(res)(theta, y, w), j_ref, rtol=1e-10, atol=1e-12 * float(jnp.abs(j_ref).max()))
+        np.testing.assert_allclose(
+            jax.jacfwd(res)(theta, y, w), j_ref, rtol=1e-10, atol=1e-12 * float(jnp.abs(j_ref).max())
+        )
 
 
 def test_reparametrisation_finite_at_extremes():
@@ -131,7 +127,7 @@ def test_reparametrisation_finite_at_extremes():
 
 def test_bspline_partition_of_unity_and_power_law_exact():
     x = np.log(WL)
-    b = _bspline_basis(x, 4)
+    b = bspline_basis(x, 4)
     np.testing.assert_allclose(b.sum(axis=1), 1.0, atol=1e-14)
     # a cubic spline space in log(lambda) contains straight lines: log(s0 (lambda/550)^-b) is exact
     target = np.log(90.0) - 0.5 * (x - np.log(550.0))
@@ -154,7 +150,9 @@ def test_wide_illumination_flags_length_scale():
         dataclasses.replace(m, values=np.asarray(predict_spectrum(params, m.geometry, m.grain_size_um, "paper")))
         for m in wide
     ]
-    r = fit_pigment(wide, ModelOptions(grain_law="paper"), FitOptions(wavelength_nm={"start": 400, "stop": 700, "step": 25}))
+    r = fit_pigment(
+        wide, ModelOptions(grain_law="paper"), FitOptions(wavelength_nm={"start": 400, "stop": 700, "step": 25})
+    )
     assert np.all(r.quantities["albedo"].determined)
     assert not np.any(r.quantities["sigma_a"].determined)
     assert not np.any(r.quantities["sigma_s_prime"].determined)
@@ -167,7 +165,11 @@ def test_wide_illumination_flags_length_scale():
 def test_not_converged_is_a_failure():
     ms, _ = synth.make_series(PIGMENT, noise=True, seed=0)
     with pytest.raises(FitFailed, match="did not converge"):
-        fit_pigment(ms[:3], ModelOptions(grain_law="scattering"), FitOptions(max_steps=2, wavelength_nm={"start": 400, "stop": 700, "step": 50}))
+        fit_pigment(
+            ms[:3],
+            ModelOptions(grain_law="scattering"),
+            FitOptions(max_steps=2, wavelength_nm={"start": 400, "stop": 700, "step": 50}),
+        )
 
 
 def test_input_errors():
@@ -188,17 +190,21 @@ def test_fit_grid_inclusive():
 def test_at_bound_flags_follow_the_sigmoid():
     """Parametrisation.at_bound: a parameter's flag is set exactly where its sigmoid is within AT_BOUND_TOL of
     0 or 1 (|u| > logit(1 - tol)), with the sign of the bound; sigma_a and sigma_t follow sigma_s'."""
-    from naraehon_fit.fit.core import AT_BOUND_TOL
+    from naraehon_fit.fit.parametrisation import AT_BOUND_TOL
 
     ms, _ = synth.make_series(PIGMENT, noise=False, seed=0)
-    prob = prepare(ms[:3], ModelOptions(grain_law="scattering"), FitOptions(wavelength_nm={"start": 400, "stop": 700, "step": 50}))
+    prob = prepare(
+        ms[:3], ModelOptions(grain_law="scattering"), FitOptions(wavelength_nm={"start": 400, "stop": 700, "step": 50})
+    )
     param = prob.param
     edge = math.log((1 - AT_BOUND_TOL) / AT_BOUND_TOL)
     theta = np.zeros(param.size)
     theta[param.slices["eta"]] = edge + 1e-6
     theta[param.slices["m_ref"]] = -(edge + 1e-6)
     theta[param.slices["beta"]] = edge - 1e-6
-    theta[param.slices["log_sigma_s"]] = 10.0  # the B-spline is a partition of unity: log-sigmoid argument 10 everywhere
+    theta[param.slices["log_sigma_s"]] = (
+        10.0  # the B-spline is a partition of unity: log-sigmoid argument 10 everywhere
+    )
     flags = param.at_bound(theta)
     assert int(flags["eta"]) == 1 and int(flags["m_ref"]) == -1 and int(flags["beta"]) == 0 and int(flags["gamma"]) == 0
     assert np.all(flags["sigma_s_prime"] == 1) and np.all(flags["sigma_a"] == 1) and np.all(flags["sigma_t"] == 1)

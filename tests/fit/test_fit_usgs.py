@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from naraehon_fit.config import load_config
-from naraehon_fit.fit.core import FitResult, compare_laws, fit_pigment
-from naraehon_fit.outputs.report import delta_e2000
+from naraehon_fit.fit import FitResult, compare_laws, fit_pigment
+from naraehon_fit.outputs import delta_e2000
 
 CONFIG = "configs/malachite_usgs.yaml"
 

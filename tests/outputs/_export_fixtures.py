@@ -58,14 +58,25 @@ def real_series():
     out = []
     for g, dd, r in zip(REAL_GRAINS, d, clean):
         std = 0.002 + 0.01 * r
-        how = (f"SYNTHETIC: predict_spectrum of naraehon_fit.spectra.synth truth '{REAL_SOURCE}' ({REAL_LAW} law), "
-               f"grain {g} ({dd:g} µm), + N(0, (0.002 + 0.01 R)^2) noise, seed {REAL_SEED} "
-               "(tests/_export_fixtures.py)")
-        out.append(Measurement(wl, r + std * rng.standard_normal(r.shape), geom, std=std, grain=g,
-                               grain_size_um=float(dd),
-                               sample={"pigment": REAL_PIGMENT, "synthetic": True, "label": how},
-                               provenance=Provenance(path=f"<synthetic {REAL_SOURCE} #{g} seed {REAL_SEED}>",
-                                                     sha256="", format="synthetic")))
+        how = (
+            f"SYNTHETIC: predict_spectrum of naraehon_fit.spectra.synth truth '{REAL_SOURCE}' ({REAL_LAW} law), "
+            f"grain {g} ({dd:g} µm), + N(0, (0.002 + 0.01 R)^2) noise, seed {REAL_SEED} "
+            "(tests/_export_fixtures.py)"
+        )
+        out.append(
+            Measurement(
+                wl,
+                r + std * rng.standard_normal(r.shape),
+                geom,
+                std=std,
+                grain=g,
+                grain_size_um=float(dd),
+                sample={"pigment": REAL_PIGMENT, "synthetic": True, "label": how},
+                provenance=Provenance(
+                    path=f"<synthetic {REAL_SOURCE} #{g} seed {REAL_SEED}>", sha256="", format="synthetic"
+                ),
+            )
+        )
     return out
 
 
@@ -73,7 +84,7 @@ def _save_fit(result, directory, posterior):
     try:
         from naraehon_fit import save_fit
     except ImportError:  # a tree without the public save_fit: the two calls fit-pigment itself makes
-        from naraehon_fit.outputs.report import fit_document, write_outputs
+        from naraehon_fit.outputs.fitfile import fit_document, write_outputs
 
         doc = fit_document(result, posterior=None if posterior is None else posterior.to_json())
         return str(write_outputs(directory, doc, None)[-1])
@@ -86,11 +97,19 @@ def write_real_fit(directory) -> str:
     from naraehon_fit.fit.options import FitOptions, ModelOptions
     from naraehon_fit.posterior.options import ConvergenceOptions
 
-    result = fit_pigment(real_series(), ModelOptions(grain_law=REAL_LAW, fixed=REAL_FIXED),
-                         FitOptions(wavelength_nm=REAL_GRID))
-    post = sample_posterior(result, PosteriorOptions(
-        walkers=32, seed=REAL_SEED, prior_draws=200, predictive_draws=20,
-        convergence=ConvergenceOptions(max_steps=REAL_POSTERIOR_STEPS, check_every=10)))
+    result = fit_pigment(
+        real_series(), ModelOptions(grain_law=REAL_LAW, fixed=REAL_FIXED), FitOptions(wavelength_nm=REAL_GRID)
+    )
+    post = sample_posterior(
+        result,
+        PosteriorOptions(
+            walkers=32,
+            seed=REAL_SEED,
+            prior_draws=200,
+            predictive_draws=20,
+            convergence=ConvergenceOptions(max_steps=REAL_POSTERIOR_STEPS, check_every=10),
+        ),
+    )
     return _save_fit(result, os.fspath(directory), post)
 
 
@@ -173,8 +192,12 @@ def truth_fit_doc(pigment: str = "gunjo-artificial", wavelength_nm=WL) -> dict:
         "converged": True,
         "pigment": t["pigment"] + "-synthetic",
         "note": "SYNTHETIC: fit.json-shaped fixture holding the truth of naraehon_fit.spectra.synth (no fit was run)",
-        "model": {"grain_law": t["grain_law"], "d_ref_um": t["d_ref_um"], "beckmann_normalization": "unit",
-                  "eta_model": "scalar"},
+        "model": {
+            "grain_law": t["grain_law"],
+            "d_ref_um": t["d_ref_um"],
+            "beckmann_normalization": "unit",
+            "eta_model": "scalar",
+        },
         "wavelength_nm": list(map(float, wavelength_nm)),
         "parameters": {
             "sigma_a": q(p.sigma_a, "mm^-1"),

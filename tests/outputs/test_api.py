@@ -25,8 +25,20 @@ GRID = {"start": 450.0, "stop": 650.0, "step": 50.0}
 
 
 def test_public_names_exist():
-    for name in ("save_fit", "export", "delta_e2000", "write_corner", "FitOptions", "ModelOptions",
-                 "fit_pigment", "compare_laws", "load_fit", "predict", "sample_posterior", "PosteriorOptions"):
+    for name in (
+        "save_fit",
+        "export",
+        "delta_e2000",
+        "write_corner",
+        "FitOptions",
+        "ModelOptions",
+        "fit_pigment",
+        "compare_laws",
+        "load_fit",
+        "predict",
+        "sample_posterior",
+        "PosteriorOptions",
+    ):
         assert hasattr(nf, name), name
         assert getattr(nf, name).__doc__, f"{name} has no docstring"
     from naraehon_fit.fit.options import FitOptions, ModelOptions
@@ -35,9 +47,11 @@ def test_public_names_exist():
 
 
 def test_import_stays_light():
-    code = ("import sys, naraehon_fit; "
-            "print(','.join(m for m in ('matplotlib', 'colour', 'OpenEXR', 'emcee', 'corner', 'h5py') "
-            "if m in sys.modules))")
+    code = (
+        "import sys, naraehon_fit; "
+        "print(','.join(m for m in ('matplotlib', 'colour', 'OpenEXR', 'emcee', 'corner', 'h5py') "
+        "if m in sys.modules))"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "", f"import naraehon_fit loaded {out.stdout.strip()}"
 

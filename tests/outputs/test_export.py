@@ -17,6 +17,7 @@ import hashlib
 import json
 import math
 import os
+import pathlib
 import re
 import struct
 import xml.etree.ElementTree as ET
@@ -26,13 +27,13 @@ import jax
 import numpy as np
 import pytest
 
-from tests.outputs import _export_fixtures as fx
-from naraehon_fit import Geometry, library, synth
-from naraehon_fit import reflectance_factor as _reflectance_factor
+from naraehon_fit import Geometry, library, reflectance_factor as _reflectance_factor, synth
+from naraehon_fit.cli.export import main as export_main
 from naraehon_fit.errors import InputError
-from naraehon_fit.outputs.export import export, export_main
+from naraehon_fit.outputs.export import export
 from naraehon_fit.outputs.library import GrainRequest, build_library
 from naraehon_fit.outputs.scene import load_scene
+from tests.outputs import _export_fixtures as fx
 
 GUNJO = "gunjo-artificial-synthetic"  # the truth-holding file's name
 REAL = fx.REAL_PIGMENT
@@ -42,8 +43,14 @@ _rf_jit = jax.jit(_reflectance_factor, static_argnames=("geometry",))
 
 def reflectance_factor(geometry, sa, ss, eta, m, *, darkening=1.0):
     """The forward model, jit-compiled once per geometry (the tests call it many times)."""
-    return _rf_jit(geometry, np.asarray(sa, float), np.asarray(ss, float), np.asarray(eta, float), float(m),
-                   darkening=float(darkening))
+    return _rf_jit(
+        geometry,
+        np.asarray(sa, float),
+        np.asarray(ss, float),
+        np.asarray(eta, float),
+        float(m),
+        darkening=float(darkening),
+    )
 
 
 def _load(path):
@@ -54,8 +61,12 @@ def _load(path):
 @pytest.fixture(scope="module")
 def real(real_export):
     """The real export with its documents read by json (not by the library's reader)."""
-    return {**real_export, "fit_doc": _load(real_export["fit"]), "lib": _load(real_export["json"]),
-            "scene_lib": _load(os.path.join(real_export["scene"], "library.json"))}
+    return {
+        **real_export,
+        "fit_doc": _load(real_export["fit"]),
+        "lib": _load(real_export["json"]),
+        "scene_lib": _load(os.path.join(real_export["scene"], "library.json")),
+    }
 
 
 def _pig(doc, name=REAL):
@@ -88,8 +99,9 @@ def _grain_law_check(g, P, d_ref, law):
     d = g["grain_size_um"]
     np.testing.assert_allclose(g["spectral"]["sigma_a_mm"], P["sigma_a"]["value"], rtol=1e-12)
     mult = (d_ref / d) ** P["gamma"]["value"] if law == "scattering" else 1.0
-    np.testing.assert_allclose(g["spectral"]["sigma_s_prime_mm"], np.asarray(P["sigma_s_prime"]["value"]) * mult,
-                               rtol=1e-12)
+    np.testing.assert_allclose(
+        g["spectral"]["sigma_s_prime_mm"], np.asarray(P["sigma_s_prime"]["value"]) * mult, rtol=1e-12
+    )
     assert g["roughness_m"] == pytest.approx(P["m_ref"]["value"] * (d / d_ref) ** P["beta"]["value"], rel=1e-12)
     dark = {"power": (d_ref / d) ** P["k"]["value"] if "k" in P else None, "paper": d_ref / d, "scattering": 1.0}
     assert g["darkening"] == pytest.approx(dark[law], rel=1e-12)
@@ -109,7 +121,10 @@ def test_library_coefficients_follow_the_fit(real):
     # a size the scene asks for that was not measured is predicted by the same law
     sp = _pig(real["scene_lib"])
     assert [(g["grain"], g["grain_size_um"], g["measured"]) for g in sp["grains"]] == [
-        (14, 5.0, True), (9, 50.0, True), (None, 20.0, False)]
+        (14, 5.0, True),
+        (9, 50.0, True),
+        (None, 20.0, False),
+    ]
     for g in sp["grains"]:
         d = g["grain_size_um"]
         assert g["roughness_m"] == pytest.approx(P["m_ref"]["value"] * (d / d_ref) ** P["beta"]["value"], rel=1e-12)
@@ -136,8 +151,9 @@ def test_render_medium_keeps_the_darkened_total(real):
         want = g["darkening"] * _dipole_total_numpy(a_model, g["eta"])
         np.testing.assert_allclose(_dipole_total_numpy(r["albedo"], g["eta"]), want, rtol=1e-9)
         np.testing.assert_allclose(r["total_diffuse_reflectance"], want, rtol=1e-9)
-        np.testing.assert_allclose(np.add(r["sigma_a_mm"], r["sigma_s_mm"]),
-                                   np.add(s["sigma_a_mm"], s["sigma_s_prime_mm"]), rtol=1e-12)
+        np.testing.assert_allclose(
+            np.add(r["sigma_a_mm"], r["sigma_s_mm"]), np.add(s["sigma_a_mm"], s["sigma_s_prime_mm"]), rtol=1e-12
+        )
         np.testing.assert_allclose(r["sigma_t_mm"], np.add(s["sigma_a_mm"], s["sigma_s_prime_mm"]), rtol=1e-12)
 
 
@@ -196,8 +212,11 @@ def test_swatch_colours_match_colour_science(real):
         geom = Geometry(**sw["geometry"])
         assert sw["geometry"] == real["fit_doc"]["spectra"][0]["geometry"]  # the measurement geometry
         s = g["spectral"]
-        rf = np.asarray(reflectance_factor(geom, s["sigma_a_mm"], s["sigma_s_prime_mm"], g["eta"], g["roughness_m"],
-                                           darkening=g["darkening"]))
+        rf = np.asarray(
+            reflectance_factor(
+                geom, s["sigma_a_mm"], s["sigma_s_prime_mm"], g["eta"], g["roughness_m"], darkening=g["darkening"]
+            )
+        )
         np.testing.assert_allclose(sw["reflectance_factor"], rf, rtol=1e-10)
         lin, lab = _colour_pipeline(wl, rf)
         np.testing.assert_allclose(sw["linear_srgb"], lin, rtol=2e-4, atol=2e-5)
@@ -251,8 +270,10 @@ def test_library_schema_on_write_and_read(real, tmp_path):
     schema = _load(schema_file)
     assert schema["properties"]["schema_version"]["const"] == SCHEMA_VERSION
     # every library the export wrote is valid against the shipped schema (checked here with jsonschema itself)
-    for d in (real["json"], *(os.path.join(real[k], "library.json") for k in ("pbrt", "mitsuba", "blender", "exr",
-                                                                               "scene"))):
+    for d in (
+        real["json"],
+        *(os.path.join(real[k], "library.json") for k in ("pbrt", "mitsuba", "blender", "exr", "scene")),
+    ):
         doc = _load(d)
         jsonschema.Draft202012Validator(schema).validate(doc)
         assert library.load(d).doc == doc
@@ -294,10 +315,10 @@ def test_pbrt_file_encodes_the_render_medium(real):
 
     path = os.path.join(real["pbrt"], "materials.pbrt")
     assert path in real["written"]["pbrt"]
-    text = open(path, encoding="utf-8").read()
+    text = pathlib.Path(path).read_text(encoding="utf-8")
     assert "Trowbridge" in text and "NOT Beckmann" in text and "mm^-1" in text and "1 mm" in text
     p = _pig(_load(os.path.join(real["pbrt"], "library.json")))
-    blocks = dict(re.findall(r'MakeNamedMaterial "([^"]+)"\n(.*?)(?=\n\n|\Z)', text, re.S))
+    blocks = dict(re.findall(r'MakeNamedMaterial "([^"]+)"\n(.*?)(?=\n\n|\Z)', text, re.DOTALL))
     assert set(blocks) == {material_id(p["name"], g) for g in p["grains"]}
     for g in p["grains"]:
         blk = blocks[material_id(p["name"], g)]
@@ -310,8 +331,9 @@ def test_pbrt_file_encodes_the_render_medium(real):
             assert wl[0] == 360 and wl[-1] == 830 and v[0] == v[1] and v[-1] == v[-2]
             np.testing.assert_allclose(wl[1:-1], p["wavelength_nm"])
             np.testing.assert_allclose(v[1:-1], want, rtol=1e-8)
-        assert float(re.search(r'"float roughness" \[ ([^ ]*) \]', blk).group(1)) == pytest.approx(g["roughness_m"],
-                                                                                                  rel=1e-8)
+        assert float(re.search(r'"float roughness" \[ ([^ ]*) \]', blk).group(1)) == pytest.approx(
+            g["roughness_m"], rel=1e-8
+        )
         assert float(re.search(r'"float eta" \[ ([^ ]*) \]', blk).group(1)) == pytest.approx(1.73, rel=1e-9)
         assert '"float scale" [ 1 ]' in blk and '"float g" [ 0 ]' in blk
 
@@ -320,7 +342,7 @@ def test_blender_inverts_the_cycles_albedo_map(real):
     from naraehon_fit.outputs.renderers import cycles_base_color, cycles_single_scatter_albedo, material_id
 
     path = os.path.join(real["blender"], "pigments_cycles.py")
-    text = open(path, encoding="utf-8").read()
+    text = pathlib.Path(path).read_text(encoding="utf-8")
     tree = ast.parse(text)  # valid Python
     node = next(n for n in tree.body if isinstance(n, ast.Assign) and n.targets[0].id == "PIGMENTS")
     pig = ast.literal_eval(node.value)
@@ -352,7 +374,7 @@ def _cycles_map(A):
     reduce to their constant terms, B and E to c0 + c1 exp(0)."""
     a, b, c = 1.8260523782, 4.98511194385 + 0.127355959438, 1.09686102424
     d, e, f = 0.496310210422, 4.23190299701 + 0.00310603949088, 2.40602999408
-    blend = A ** 0.25
+    blend = A**0.25
     return np.clip((1 - blend) * a * np.arctan(b * A) ** c + blend * d * np.arctan(e * A) ** f, 0.0, 0.999999)
 
 
@@ -366,7 +388,7 @@ def test_mitsuba_file_is_well_formed(real):
 
     for key, mode in (("mitsuba", "spectral"), ("scene", "rgb")):
         path = os.path.join(real[key], "materials.xml")
-        text = open(path, encoding="utf-8").read()
+        text = pathlib.Path(path).read_text(encoding="utf-8")
         assert "mm^-1" in text and "Smith" in text
         root = ET.parse(path).getroot()
         p = _pig(_load(os.path.join(real[key], "library.json")))
@@ -389,8 +411,9 @@ def test_mitsuba_file_is_well_formed(real):
                 total, eta = r["total_diffuse_reflectance"], g["eta"]
             else:
                 r = g["rgb"]
-                np.testing.assert_allclose(_numbers(med.find("rgb[@name='albedo']").get("value").replace(",", " ")),
-                                           r["albedo"], rtol=1e-8)
+                np.testing.assert_allclose(
+                    _numbers(med.find("rgb[@name='albedo']").get("value").replace(",", " ")), r["albedo"], rtol=1e-8
+                )
                 st = _numbers(med.find("rgb[@name='sigma_t']").get("value").replace(",", " "))
                 np.testing.assert_allclose(np.asarray(st) * scale, r["sigma_t_mm"], rtol=1e-8)
                 dr = np.asarray(_numbers(pl.find("rgb").get("value").replace(",", " ")))
@@ -444,8 +467,11 @@ def _dipole_numpy(r, sa, ss, eta):
     zr = 1 / st
     zv = zr + 4 * A / (3 * st)
     dr, dv = np.sqrt(r**2 + zr**2), np.sqrt(r**2 + zv**2)
-    return alpha / (4 * math.pi) * (zr * (1 + s_tr * dr) * np.exp(-s_tr * dr) / dr**3
-                                    + zv * (1 + s_tr * dv) * np.exp(-s_tr * dv) / dv**3)
+    return (
+        alpha
+        / (4 * math.pi)
+        * (zr * (1 + s_tr * dr) * np.exp(-s_tr * dr) / dr**3 + zv * (1 + s_tr * dv) * np.exp(-s_tr * dv) / dv**3)
+    )
 
 
 def test_profile_reads_back(real):
@@ -472,20 +498,20 @@ def test_profile_reads_back(real):
 
 
 def _read_png(path):
-    data = open(path, "rb").read()
+    data = pathlib.Path(path).read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n"
     pos, idat, w, h = 8, b"", None, None
     while pos < len(data):
-        (n,) = struct.unpack(">I", data[pos:pos + 4])
-        tag, body = data[pos + 4:pos + 8], data[pos + 8:pos + 8 + n]
-        assert zlib.crc32(tag + body) & 0xFFFFFFFF == struct.unpack(">I", data[pos + 8 + n:pos + 12 + n])[0]
+        (n,) = struct.unpack(">I", data[pos : pos + 4])
+        tag, body = data[pos + 4 : pos + 8], data[pos + 8 : pos + 8 + n]
+        assert zlib.crc32(tag + body) & 0xFFFFFFFF == struct.unpack(">I", data[pos + 8 + n : pos + 12 + n])[0]
         if tag == b"IHDR":
             w, h = struct.unpack(">II", body[:8])
         elif tag == b"IDAT":
             idat += body
         pos += 12 + n
     raw = zlib.decompress(idat)
-    rows = [raw[i * (3 * w + 1):(i + 1) * (3 * w + 1)] for i in range(h)]
+    rows = [raw[i * (3 * w + 1) : (i + 1) * (3 * w + 1)] for i in range(h)]
     assert all(r[0] == 0 for r in rows)
     return np.frombuffer(b"".join(r[1:] for r in rows), dtype=np.uint8).reshape(h, w, 3)
 
@@ -497,8 +523,10 @@ def test_swatch_previews_read_back(real):
     from naraehon_fit.outputs.exr import read_exr
 
     # the exr export (the fit's measurement geometry) and the scene's (its own light and view)
-    for key, geom in (("exr", Geometry(**real["fit_doc"]["spectra"][0]["geometry"])),
-                      ("scene", Geometry(30.0, 10.0, 180.0, None))):
+    for key, geom in (
+        ("exr", Geometry(**real["fit_doc"]["spectra"][0]["geometry"])),
+        ("scene", Geometry(30.0, 10.0, 180.0, None)),
+    ):
         lib = _load(os.path.join(real[key], "library.json"))
         hdr, ch = read_exr(os.path.join(real[key], "swatches.exr"))
         img = ch["RGB"]
@@ -512,15 +540,24 @@ def test_swatch_previews_read_back(real):
             for j, g in enumerate(p["grains"]):
                 if "spectral" in g:  # recomputed from the model's coefficients (darkening as a factor, not folded)
                     s = g["spectral"]
-                    rf = np.asarray(reflectance_factor(geom, s["sigma_a_mm"], s["sigma_s_prime_mm"], g["eta"],
-                                                       g["roughness_m"], darkening=g["darkening"]))
+                    rf = np.asarray(
+                        reflectance_factor(
+                            geom,
+                            s["sigma_a_mm"],
+                            s["sigma_s_prime_mm"],
+                            g["eta"],
+                            g["roughness_m"],
+                            darkening=g["darkening"],
+                        )
+                    )
                     lin, _ = _colour_pipeline(wl, rf)
                 else:  # an RGB-only library: the RGB set under the model
                     a = np.asarray(g["rgb"]["albedo"])
                     lin = np.asarray(reflectance_factor(geom, 1 - a, a, g["rgb"]["eta"], g["roughness_m"]))
-                t = img[i * tile:(i + 1) * tile, j * tile:(j + 1) * tile]
-                np.testing.assert_allclose(t.reshape(-1, 3), np.broadcast_to(lin, (tile * tile, 3)), rtol=5e-4,
-                                           atol=5e-5)
+                t = img[i * tile : (i + 1) * tile, j * tile : (j + 1) * tile]
+                np.testing.assert_allclose(
+                    t.reshape(-1, 3), np.broadcast_to(lin, (tile * tile, 3)), rtol=5e-4, atol=5e-5
+                )
                 want8 = np.round(255 * colour.cctf_encoding(np.clip(lin, 0, 1), "sRGB"))
                 assert np.max(np.abs(enc[i * tile, j * tile].astype(float) - want8)) <= 1
                 assert hdr["swatch_tiles"][n].startswith(f"{i},{j}:{p['name']}")
@@ -532,9 +569,17 @@ def test_swatch_previews_read_back(real):
 
 def test_scene_driven_export_writes_only_what_is_asked(real):
     names = sorted(os.listdir(real["scene"]))
-    assert names == sorted(["library.json", "materials.xml", "profile_gunjo_artificial_g14.exr",
-                            "profile_gunjo_artificial_g09.exr", "profile_gunjo_artificial_20um.exr",
-                            "swatches.exr", "swatches.png"])
+    assert names == sorted(
+        [
+            "library.json",
+            "materials.xml",
+            "profile_gunjo_artificial_g14.exr",
+            "profile_gunjo_artificial_g09.exr",
+            "profile_gunjo_artificial_20um.exr",
+            "swatches.exr",
+            "swatches.png",
+        ]
+    )
     assert sorted(map(os.path.basename, real["written"]["scene"])) == names
     doc = real["scene_lib"]
     assert doc["colour_mode"] == "rgb"
@@ -544,7 +589,8 @@ def test_scene_driven_export_writes_only_what_is_asked(real):
     assert [g["grain"] for g in real["lib"]["pigments"][0]["grains"]] == list(fx.REAL_GRAINS)
     assert sorted(os.listdir(real["exr"])) == sorted(
         ["library.json", "rho_dt_eta1.7300.exr", "swatches.exr", "swatches.png"]
-        + [f"profile_gunjo_artificial_g{g:02d}.exr" for g in fx.REAL_GRAINS])
+        + [f"profile_gunjo_artificial_g{g:02d}.exr" for g in fx.REAL_GRAINS]
+    )
 
 
 @pytest.fixture(scope="module")
@@ -555,8 +601,11 @@ def truth_fits(tmp_path_factory):
 
 def test_scattering_law_coefficients_match_the_generator(truth_fits):
     # the truth-holding file: the generator's own formulas (synth.TRUTH), sigma_s'(d) = sigma_s'_ref (d_ref/d)^gamma
-    lib = build_library(truth_fits[:1], grains={GUNJO: (GrainRequest(14), GrainRequest(9),
-                                                        GrainRequest(grain_size_um=40.0))}, colour="spectral")
+    lib = build_library(
+        truth_fits[:1],
+        grains={GUNJO: (GrainRequest(14), GrainRequest(9), GrainRequest(grain_size_um=40.0))},
+        colour="spectral",
+    )
     p = _pig(lib, GUNJO)
     wl = np.asarray(p["wavelength_nm"])
     t = synth.truth_dict("gunjo-artificial")
@@ -564,9 +613,11 @@ def test_scattering_law_coefficients_match_the_generator(truth_fits):
     for g in p["grains"]:
         d = g["grain_size_um"]
         np.testing.assert_allclose(g["spectral"]["sigma_a_mm"], synth.sigma_a_truth("gunjo-artificial", wl), rtol=1e-12)
-        np.testing.assert_allclose(g["spectral"]["sigma_s_prime_mm"],
-                                   synth.sigma_s_truth("gunjo-artificial", wl) * (t["d_ref_um"] / d) ** t["gamma"],
-                                   rtol=1e-12)
+        np.testing.assert_allclose(
+            g["spectral"]["sigma_s_prime_mm"],
+            synth.sigma_s_truth("gunjo-artificial", wl) * (t["d_ref_um"] / d) ** t["gamma"],
+            rtol=1e-12,
+        )
         assert g["roughness_m"] == pytest.approx(t["m_ref"] * (d / t["d_ref_um"]) ** t["beta"], rel=1e-12)
         _grain_law_check(g, doc["parameters"], t["d_ref_um"], "scattering")
         assert g["darkening"] == 1.0 and "rgb" not in g

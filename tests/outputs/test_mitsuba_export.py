@@ -20,10 +20,9 @@ import pytest
 
 mi = pytest.importorskip("mitsuba")
 
-from naraehon_fit import Geometry, library, reflectance_factor  # noqa: E402
-from naraehon_fit.outputs.renderers import material_id  # noqa: E402
-
-from benchmarks.mitsuba_slab import render_reflectance_factor, slab_scene_xml  # noqa: E402
+from benchmarks.mitsuba_slab import render_reflectance_factor, slab_scene_xml
+from naraehon_fit import Geometry, library, reflectance_factor
+from naraehon_fit.outputs.renderers import material_id
 
 # BENCHMARKS.md, export: albedo a' -> dipole/Mitsuba - 1 (volpath, 16x16 px x 512 spp, s.e. <= 0.015 relative)
 TABLE_ALBEDO = np.array([0.3, 0.5, 0.7, 0.8, 0.9, 0.95, 0.98, 0.99, 0.995])
@@ -45,14 +44,12 @@ def exported(real_export):
     lib = library.load(os.path.join(real_export["scene"], "library.json"))
     (name,) = lib.pigments
     g = lib.grain(name, grain=GRAIN)
-    return {"spectral": real_export["mitsuba"], "rgb": real_export["scene"], "grain": g,
-            "id": material_id(name, g)}
+    return {"spectral": real_export["mitsuba"], "rgb": real_export["scene"], "grain": g, "id": material_id(name, g)}
 
 
 def test_spectral_export_loads_and_renders(exported):
     mi.set_variant("scalar_spectral")
-    xml = slab_scene_xml(os.path.join(exported["spectral"], "materials.xml"), exported["id"], spp=4, size=4,
-                         rgb=False)
+    xml = slab_scene_xml(os.path.join(exported["spectral"], "materials.xml"), exported["id"], spp=4, size=4, rgb=False)
     mean, _ = render_reflectance_factor(xml, 45.0)
     # finite, a plausible level, and blue: the spectral medium of azurite reaches Mitsuba's film as a blue
     # (its red can be slightly negative: the colour lies outside the sRGB gamut)
@@ -87,8 +84,7 @@ def test_roughplastic_matches_the_model_surface(exported):
     mi.set_variant("scalar_rgb")
     g = exported["grain"]
     assert g["roughness_m"] == pytest.approx(0.2, rel=1e-12) and g["rgb"]["eta"] == pytest.approx(1.73, rel=1e-12)
-    xml = slab_scene_xml(os.path.join(exported["rgb"], "materials.xml"), exported["id"], kind="plastic", spp=4,
-                         size=4)
+    xml = slab_scene_xml(os.path.join(exported["rgb"], "materials.xml"), exported["id"], kind="plastic", spp=4, size=4)
     mean, se = render_reflectance_factor(xml, 45.0, seed=2)
     a, model = _model(g)
     rel = mean / model - 1.0

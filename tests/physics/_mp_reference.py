@@ -77,7 +77,7 @@ def fdr_fit(eta):
     return -mp.mpf("1.440") / eta**2 + mp.mpf("0.710") / eta + mp.mpf("0.668") + mp.mpf("0.0636") * eta
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _fdr_exact_cached(eta: float):
     eta = mpf(eta)
     fbar = 2 * mp.quad(lambda mu: fresnel(mu, eta) * mu, [0, 1])

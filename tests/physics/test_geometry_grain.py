@@ -1,5 +1,6 @@
 """Geometry validation and directions; Table 1 of the paper as data; the grain laws of section 4-3 (MODEL.md)."""
 
+import dataclasses
 import math
 import re
 
@@ -12,20 +13,20 @@ from tests.conftest import SHARED
 
 # ----------------------------------------------------------------------------------------------------- Geometry
 BAD_GEOMETRIES = [
-    (dict(incidence_deg=90.0), "incidence_deg", r"\[0, 90\)"),
-    (dict(incidence_deg=-1.0), "incidence_deg", r"\[0, 90\)"),
-    (dict(incidence_deg=float("nan")), "incidence_deg", r"\[0, 90\)"),
-    (dict(incidence_deg="30"), "incidence_deg", "number"),
-    (dict(incidence_deg=True), "incidence_deg", "number"),
-    (dict(view_deg=95.0), "view_deg", r"\[0, 90\)"),
-    (dict(view_deg=float("inf")), "view_deg", r"\[0, 90\)"),
-    (dict(azimuth_deg=float("nan")), "azimuth_deg", "finite"),
-    (dict(azimuth_deg=400.0), "azimuth_deg", r"\[-360, 360\]"),
-    (dict(spot_radius_mm=0.0), "spot_radius_mm", r"\(0, inf\]"),
-    (dict(spot_radius_mm=-1.0), "spot_radius_mm", r"\(0, inf\]"),
-    (dict(spot_radius_mm=float("nan")), "spot_radius_mm", r"\(0, inf\]"),
-    (dict(spot_radius_mm="1mm"), "spot_radius_mm", "number"),
-    (dict(kind="integrating"), "kind", "bidirectional"),
+    ({"incidence_deg": 90.0}, "incidence_deg", r"\[0, 90\)"),
+    ({"incidence_deg": -1.0}, "incidence_deg", r"\[0, 90\)"),
+    ({"incidence_deg": float("nan")}, "incidence_deg", r"\[0, 90\)"),
+    ({"incidence_deg": "30"}, "incidence_deg", "number"),
+    ({"incidence_deg": True}, "incidence_deg", "number"),
+    ({"view_deg": 95.0}, "view_deg", r"\[0, 90\)"),
+    ({"view_deg": float("inf")}, "view_deg", r"\[0, 90\)"),
+    ({"azimuth_deg": float("nan")}, "azimuth_deg", "finite"),
+    ({"azimuth_deg": 400.0}, "azimuth_deg", r"\[-360, 360\]"),
+    ({"spot_radius_mm": 0.0}, "spot_radius_mm", r"\(0, inf\]"),
+    ({"spot_radius_mm": -1.0}, "spot_radius_mm", r"\(0, inf\]"),
+    ({"spot_radius_mm": float("nan")}, "spot_radius_mm", r"\(0, inf\]"),
+    ({"spot_radius_mm": "1mm"}, "spot_radius_mm", "number"),
+    ({"kind": "integrating"}, "kind", "bidirectional"),
 ]
 
 
@@ -39,7 +40,7 @@ def test_geometry_accepts_edges_and_is_frozen():
     g = nf.Geometry(0.0, 89.999, -360.0, math.inf, "hemispherical")
     assert g.wide and nf.Geometry().wide and not nf.Geometry(spot_radius_mm=1e-6).wide
     assert isinstance(nf.Geometry(incidence_deg=np.float32(10)).incidence_deg, float)
-    with pytest.raises(Exception):
+    with pytest.raises(dataclasses.FrozenInstanceError):
         g.incidence_deg = 10.0
 
 

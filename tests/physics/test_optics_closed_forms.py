@@ -15,9 +15,10 @@ import numpy as np
 import pytest
 from scipy import integrate
 
-from tests.physics import _mp_reference as ref
 from naraehon_fit import optics
 from naraehon_fit.physics import dipole as _dipole
+from tests.physics import _mp_reference as ref
+
 RTOL = 1e-12
 
 
@@ -239,8 +240,10 @@ def test_textbook_disk_form_cancels_at_small_radius():
     """Shows why the library needs its rewritten form: the printed one loses ~all digits at a = 1e-6 mm."""
     a, sa, ss, eta = 1e-6, 0.1, 1.0, 1.3
     alpha, s_tr, z_r, z_v = (float(x) for x in ref.dipole_parts(sa, ss, eta))
-    naive = 0.5 * alpha * sum(
-        math.exp(-s_tr * z) - z * math.exp(-s_tr * math.hypot(a, z)) / math.hypot(a, z) for z in (z_r, z_v)
+    naive = (
+        0.5
+        * alpha
+        * sum(math.exp(-s_tr * z) - z * math.exp(-s_tr * math.hypot(a, z)) / math.hypot(a, z) for z in (z_r, z_v))
     )
     want = float(ref.dipole_disk(a, sa, ss, eta))
     assert abs(naive / want - 1) > 1e-6
@@ -337,8 +340,8 @@ def test_albedo_from_total_gradient_is_implicit_derivative():
     for total, eta in [(0.2, 1.3), (0.83, 1.5), (0.95, 1.3), (0.5, 3.0), (0.99, 1.0)]:
         g_t, g_e = jax.grad(optics.albedo_from_total, argnums=(0, 1))(total, eta)
         alpha = ref.albedo_from_total(mp.mpf(total), eta)
-        dr_dalpha = mp.diff(lambda al: ref.total_from_albedo(al, eta), alpha)
-        dr_deta = mp.diff(lambda e: ref.total_from_albedo(alpha, e), mp.mpf(eta))
+        dr_dalpha = mp.diff(lambda al: ref.total_from_albedo(al, eta), alpha)  # noqa: B023 (used within this iteration)
+        dr_deta = mp.diff(lambda e: ref.total_from_albedo(alpha, e), mp.mpf(eta))  # noqa: B023 (used within this iteration)
         assert abs(float(g_t) * float(dr_dalpha) - 1) < 1e-10
         assert abs(float(g_e) - float(-dr_deta / dr_dalpha)) < 1e-10 * abs(float(dr_deta / dr_dalpha))
         # and a central finite difference of the library itself

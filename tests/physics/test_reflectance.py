@@ -11,10 +11,11 @@ import numpy as np
 import pytest
 from scipy import integrate
 
-from tests.physics import _mp_reference as ref
 import naraehon_fit as nf
 from naraehon_fit import optics
 from naraehon_fit.physics import rho_dt as _rho_dt
+from tests.physics import _mp_reference as ref
+
 SIGMA_A = np.array([0.0, 0.01, 0.3, 2.0])
 SIGMA_S = np.array([1.0, 2.5, 0.7, 5.0])
 
@@ -34,8 +35,9 @@ def _disk_by_quadrature(a, sa, ss, eta):
     if math.isinf(a):
         return float(ref.dipole_total(sa, ss, eta))
     pts = [p for p in (0.1 * z, z, 3 * z, 10 * z) if p < a]
-    val, _ = integrate.quad(lambda r: 2 * math.pi * r * float(profile(r)), 0, a, points=pts or None, limit=400,
-                            epsabs=0, epsrel=1e-13)
+    val, _ = integrate.quad(
+        lambda r: 2 * math.pi * r * float(profile(r)), 0, a, points=pts or None, limit=400, epsabs=0, epsrel=1e-13
+    )
     return val
 
 
@@ -165,7 +167,10 @@ def test_rho_dt_is_evaluated_once_per_direction_not_per_wavelength(kind):
     n_wl = 301
     sa = np.linspace(0.0, 2.0, n_wl)
     ss = np.full(n_wl, 1.5)
-    with mock.patch("naraehon_fit.physics.reflectance.rho_dt", counting), mock.patch.object(_rho_dt, "rho_dt", counting):
+    with (
+        mock.patch("naraehon_fit.physics.reflectance.rho_dt", counting),
+        mock.patch.object(_rho_dt, "rho_dt", counting),
+    ):
         out = nf.reflectance_factor(g, sa, ss, 1.5, 0.3)
     assert out.shape == (n_wl,)
     assert 1 <= len(calls) <= 2, calls

@@ -119,7 +119,7 @@ def test_stable_values_and_gradients_at_domain_edges(dtype):
 def test_gradients_match_finite_differences():
     c, m, e = 0.3, 0.4, 1.6  # an interior point (about 72.5 deg)
     jf = jax.jit(rho_dt)
-    f = lambda x: float(jf(*(jnp.asarray(v) for v in x)))  # noqa: E731
+    f = lambda x: float(jf(*(jnp.asarray(v) for v in x)))
     g = jax.jit(jax.grad(rho_dt, argnums=(0, 1, 2)))(c, m, e)
     h = 1e-5
     for k in range(3):
@@ -184,7 +184,7 @@ def test_hemispherical_average_matches_adaptive_quadrature():
 
 
 def test_benchmark_smoke(capsys):
-    rows, best = bench_rho_dt.main(["--smoke"])
+    rows, _best = bench_rho_dt.main(["--smoke"])
     out = capsys.readouterr().out
     assert "| n_tau |" in out
     assert rows and all(np.isfinite(r["f64"][0]) for r in rows)

@@ -1,4 +1,4 @@
-"""The tabulated rho_dt (optics/_rho_dt_table.py) against independent truth: the scipy reference integration of
+"""The tabulated rho_dt (naraehon_fit/physics/rho_dt_table.py) against independent truth: the scipy reference integration of
 Eqs. (5)-(8) (benchmarks/rho_dt_reference.py), the quadrature it tabulates (a second method, over random points
 of the whole table domain, gradients included), closed-form limits (smooth boundary as m -> 0, eta = 1), and its
 stability at the domain's edges in float32 and float64."""
@@ -13,8 +13,8 @@ import pytest
 from benchmarks.rho_dt_reference import rho_dt_reference
 from naraehon_fit import Geometry, ModelOptions
 from naraehon_fit.errors import InputError
-from naraehon_fit.physics.pigment import resolve_rho_dt_method
 from naraehon_fit.optics import fresnel_dielectric, rho_dt, rho_dt_table, rho_dt_table_domain
+from naraehon_fit.physics.pigment import resolve_rho_dt_method
 
 THETA_MAX = 75.0
 
@@ -118,8 +118,11 @@ def test_float32_close_to_float64():
 
 @pytest.mark.parametrize(
     "kwargs, name",
-    [(dict(cos_theta=0.1, roughness=0.3, eta=1.5), "cos_theta"), (dict(cos_theta=0.9, roughness=0.3, eta=3.5), "eta"),
-     (dict(cos_theta=0.9, roughness=0.0, eta=1.5), "roughness")],
+    [
+        ({"cos_theta": 0.1, "roughness": 0.3, "eta": 1.5}, "cos_theta"),
+        ({"cos_theta": 0.9, "roughness": 0.3, "eta": 3.5}, "eta"),
+        ({"cos_theta": 0.9, "roughness": 0.0, "eta": 1.5}, "roughness"),
+    ],
 )
 def test_outside_the_domain_raises(kwargs, name):
     with pytest.raises(ValueError, match=name):
@@ -132,8 +135,11 @@ def test_rho_dt_methods():
     c_in, c_out = math.cos(math.radians(40.0)), math.cos(math.radians(85.0))
     assert float(rho_dt(c_in, m, e, method="auto")) == float(rho_dt_table(c_in, m, e))
     assert float(rho_dt(c_out, m, e, method="auto")) == float(rho_dt(c_out, m, e))
-    paper = float(rho_dt(c_in, m, e, "paper", method="table"))
-    assert paper == pytest.approx(float(rho_dt(c_in, m, e, "paper")), abs=3e-8)
+    with pytest.warns(UserWarning, match="paper"):
+        paper = float(rho_dt(c_in, m, e, "paper", method="table"))
+    with pytest.warns(UserWarning, match="paper"):
+        paper_quadrature = float(rho_dt(c_in, m, e, "paper"))
+    assert paper == pytest.approx(paper_quadrature, abs=3e-8)
     with pytest.raises(ValueError, match="method"):
         rho_dt(c_in, m, e, method="spline")
 
@@ -148,3 +154,33 @@ def test_fit_resolution_of_the_method():
     with pytest.raises(InputError, match="80.0 deg"):
         resolve_rho_dt_method("table", [g80], (1.0, 3.0))
     assert ModelOptions().rho_dt == "auto"
+
+
+# --- the builder (tools/build_rho_dt_table.py) -----------------------------------------------------------------
+
+
+def test_builder_coefficients_invert_chebyshev_evaluation():
+    """values_to_coefs recovers the coefficients of a known Chebyshev series from its values at the first-kind
+    points (numpy's chebval is the independent evaluation)."""
+    from tools.build_rho_dt_table import patch_nodes, values_to_coefs
+
+    n = 16
+    a = np.random.default_rng(3).normal(size=(2, n))
+    x = patch_nodes(np.array([-1.0, 1.0]), n)[0]
+    values = np.stack([np.polynomial.chebyshev.chebval(x, ak) for ak in a])
+    np.testing.assert_allclose(values_to_coefs(values, n), a, atol=1e-13)
+    nodes = patch_nodes(np.array([0.0, 1.0, 3.0]), 4)
+    assert nodes.shape == (2, 4)
+    assert np.all((nodes[0] > 0.0) & (nodes[0] < 1.0)) and np.all((nodes[1] > 1.0) & (nodes[1] < 3.0))
+
+
+def test_shipped_table_has_the_builders_layout():
+    """The shipped file was made by the builder: same patch edges and degree."""
+    from naraehon_fit.physics.rho_dt_table import _table
+    from tools.build_rho_dt_table import ETA_EDGES, LNM_EDGES, THETA_SPLITS_DEG, N
+
+    t = _table()
+    np.testing.assert_allclose(t["c_edges"], np.cos(np.radians(THETA_SPLITS_DEG)), rtol=0, atol=0)
+    np.testing.assert_allclose(t["lnm_edges"], LNM_EDGES, rtol=0, atol=0)
+    np.testing.assert_allclose(t["eta_edges"], ETA_EDGES, rtol=0, atol=0)
+    assert t["coefs"].shape[-3:] == (N, N, N)

@@ -14,8 +14,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, Phase, given, settings
-from hypothesis import strategies as st
+from hypothesis import HealthCheck, Phase, given, settings, strategies as st
 
 import naraehon_fit as nf
 from naraehon_fit import optics
@@ -113,7 +112,7 @@ STRATEGIES = {
 }
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _value_and_grads(name):
     fn, params = FUNCTIONS[name]
     return jax.jit(jax.vmap(jax.value_and_grad(fn, argnums=tuple(range(len(params))))))
@@ -170,12 +169,12 @@ def test_random_points_are_finite(name, dtype):
 
 
 # ---------------------------------------------------------------------------- vector inputs: G and f_r (Eqs. 5-6)
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _ts_value_and_grads():
     return jax.jit(jax.vmap(jax.value_and_grad(optics.torrance_sparrow, argnums=(0, 1, 2, 3))))
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _g_value_and_grads():
     return jax.jit(jax.vmap(jax.value_and_grad(optics.vcavity_shadowing, argnums=(0, 1, 2, 3))))
 
@@ -229,7 +228,7 @@ GEOMETRIES = [
 ]
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _reflectance_grads(geometry):
     """Per-point values and the gradients (elementwise in sigma, summed over wavelength in eta and m): one jit."""
 
@@ -278,8 +277,9 @@ def test_sigma_a_zero_gradient_convention():
     # (the next term of its expansion is odd in sigma_tr = sqrt(3 sigma_a sigma_t'): ~1e-8 relative at 1e-16)
     assert float(gd(1.0, 0.0, ss, eta)) == pytest.approx(float(gd(1.0, 1e-16, ss, eta)), rel=1e-6)
     # and it is the one-sided derivative at 0, evaluated in mpmath (tiny steps at 50 digits)
-    from tests.physics import _mp_reference as ref
     import mpmath as mp
+
+    from tests.physics import _mp_reference as ref
 
     one_sided = mp.diff(lambda x: ref.dipole_disk(1.0, x, ss, eta), mp.mpf(0), direction=1)
     assert float(gd(1.0, 0.0, ss, eta)) == pytest.approx(float(one_sided), rel=1e-10)

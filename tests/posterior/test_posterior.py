@@ -22,18 +22,17 @@ import time
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from pydantic import ValidationError
 
 from naraehon_fit.errors import InputError
-from naraehon_fit.posterior.sampler import (
-    _emcee_backend_class,
-    make_log_posterior,
-    run_emcee,
-    run_nuts,
-    summarise,
-)
 from naraehon_fit.posterior.cases import TRUTH_SMALL, small_problem
+from naraehon_fit.posterior.checkpoint import CheckpointBackend
+from naraehon_fit.posterior.density import make_log_posterior
+from naraehon_fit.posterior.emcee import run_emcee
+from naraehon_fit.posterior.nuts import run_nuts
 from naraehon_fit.posterior.options import PosteriorOptions
 from naraehon_fit.posterior.priors import Prior, build_prior
+from naraehon_fit.posterior.summary import summarise
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
 
@@ -93,7 +92,7 @@ def gauss_lp(n=3):
 def test_options_strict_and_walker_count():
     with pytest.raises(Exception, match="extra|not permitted|walkres"):
         PosteriorOptions.model_validate({"walkres": 10})
-    with pytest.raises(Exception):
+    with pytest.raises(ValidationError):
         PosteriorOptions(thin=0)
     lp, mu, _ = gauss_lp(3)
     with pytest.raises(InputError, match="2 \\* ndim"):
@@ -121,8 +120,10 @@ def test_moves_option_bad_values_are_clear_errors(tmp_path):
     with pytest.raises(Exception, match="at least 1"):
         PosteriorOptions.model_validate({"moves": []})
     cfg = tmp_path / "c.yaml"
-    cfg.write_text("pigment: t\nmeasurements:\n  - {file: a.csv, grain: 9}\nposterior:\n  moves:\n"
-                   "    - {kind: de, weight: 0.8}\n    - {kind: de_snooker, weight: -1}\n")
+    cfg.write_text(
+        "pigment: t\nmeasurements:\n  - {file: a.csv, grain: 9}\nposterior:\n  moves:\n"
+        "    - {kind: de, weight: 0.8}\n    - {kind: de_snooker, weight: -1}\n"
+    )
     with pytest.raises(InputError) as e:
         load_config(cfg)
     assert e.value.key == "posterior.moves[1].weight" and e.value.line == 7, str(e.value)
@@ -132,11 +133,14 @@ def test_moves_option_bad_values_are_clear_errors(tmp_path):
         run_emcee(lp, mu, PosteriorOptions(walkers=4), max_steps=10)
 
 
-@pytest.mark.parametrize("moves", [
-    None,  # the default mixture
-    [{"kind": "de_snooker"}],
-    [{"kind": "stretch", "weight": 1}, {"kind": "de", "weight": 1}],
-])
+@pytest.mark.parametrize(
+    "moves",
+    [
+        None,  # the default mixture
+        [{"kind": "de_snooker"}],
+        [{"kind": "stretch", "weight": 1}, {"kind": "de", "weight": 1}],
+    ],
+)
 def test_move_mixture_samples_a_correlated_gaussian(moves):
     """emcee with the configured moves on a correlated 5-d Gaussian: the sample mean and covariance match the
     analytic ones (independent truth) within their Monte-Carlo errors from the ESS. The snooker move alone is
@@ -144,7 +148,8 @@ def test_move_mixture_samples_a_correlated_gaussian(moves):
     version underestimates it by ~30% here)."""
     import emcee
 
-    from naraehon_fit.posterior.sampler import _emcee_moves, _tau
+    from naraehon_fit.posterior.autocorr import integrated_time as _tau
+    from naraehon_fit.posterior.moves import emcee_moves as _emcee_moves
 
     opts = PosteriorOptions() if moves is None else PosteriorOptions(moves=moves)
     rng = np.random.default_rng(5)
@@ -199,7 +204,7 @@ def test_prior_sampler_matches_its_density():
         cdf = np.concatenate([[0.0], np.cumsum(0.5 * (pdf[1:] + pdf[:-1]) * np.diff(grid))])
         if i == i_alb:  # uniform alpha': p(u) = s(u) s(-u) exactly, normalised
             np.testing.assert_allclose(pdf / cdf[-1], 0.25 / np.cosh(grid / 2) ** 2, rtol=1e-6, atol=1e-12)
-        res = kstest(draws[:, i], lambda x: np.interp(x, grid, cdf / cdf[-1]))
+        res = kstest(draws[:, i], lambda x, grid=grid, cdf=cdf: np.interp(x, grid, cdf / cdf[-1]))
         assert res.pvalue > 1e-3, (problem.param.names[i], res)
     # the mean-free-path prior: ln(1/sigma_s') ~ N(ln(3 d_ref), ln 3) (truncation negligible)
     L = prior.L_lo + (prior.L_hi - prior.L_lo) / (1 + np.exp(-draws[:, i_sc]))
@@ -236,7 +241,7 @@ def test_tau_estimator_matches_emcee_and_ar1():
 
     import emcee
 
-    from naraehon_fit.posterior.sampler import _tau
+    from naraehon_fit.posterior.autocorr import integrated_time as _tau
 
     rng = np.random.default_rng(2)
     phi = np.array([0.3, 0.8])
@@ -276,12 +281,12 @@ def test_start_is_the_posterior_mode():
     search starts from a point far out (|u| ~ 8) where the prior alone decides."""
     from scipy.optimize import brentq
 
-    from naraehon_fit.posterior.sampler import _start_point
+    from naraehon_fit.posterior.density import start_point as _start_point
 
     lp, mu, sd = gauss_lp(3)
     start, info = _start_point(lp, mu + np.array([8.0, -8.0, 6.0]))
     for i in range(3):
-        mode = brentq(lambda u: (u - mu[i]) / sd[i] ** 2 + math.tanh(u / 2), mu[i] - 10, mu[i] + 10)
+        mode = brentq(lambda u, i=i: (u - mu[i]) / sd[i] ** 2 + math.tanh(u / 2), mu[i] - 10, mu[i] + 10)
         assert abs(start[i] - mode) < 1e-6, (i, start[i], mode)
     assert info[info["chosen"]]["log_prob_mode"] >= info[info["chosen"]]["log_prob_start"]
 
@@ -306,7 +311,7 @@ def test_emcee_converges_to_exact_posterior():
 
 
 def summarise_gauss(lp, chain, opts):
-    from naraehon_fit.posterior.sampler import _tau
+    from naraehon_fit.posterior.autocorr import integrated_time as _tau
 
     d = int(chain.extra["burn_in"])
     x = chain.samples[d:]
@@ -342,7 +347,7 @@ _KILL_SCRIPT = textwrap.dedent(
     import sys
     sys.path.insert(0, {repo!r})
     from tests.posterior.test_posterior import gauss_lp, KILL_OPTS
-    from naraehon_fit.posterior.sampler import run_emcee
+    from naraehon_fit.posterior.emcee import run_emcee
     lp, mu, sd = gauss_lp(3)
     run_emcee(lp, mu, KILL_OPTS, chain_path=sys.argv[1], resume=len(sys.argv) > 2,
               progress=lambda m: print(m, flush=True))
@@ -350,8 +355,9 @@ _KILL_SCRIPT = textwrap.dedent(
     """
 )
 # never converges (N > 1e9 tau), so every run goes to the cap: the resumed chain must end at the same length
-KILL_OPTS = PosteriorOptions(walkers=16, seed=7, convergence={"check_every": 50, "max_steps": 2000,
-                                                               "min_tau_multiple": 1e9})
+KILL_OPTS = PosteriorOptions(
+    walkers=16, seed=7, convergence={"check_every": 50, "max_steps": 2000, "min_tau_multiple": 1e9}
+)
 
 
 @pytest.mark.slow
@@ -359,8 +365,7 @@ def test_sigkill_then_resume(tmp_path):
     script = tmp_path / "run.py"
     script.write_text(_KILL_SCRIPT.format(repo=str(REPO)))
     chain_file = tmp_path / "chain.h5"
-    proc = subprocess.Popen([sys.executable, str(script), str(chain_file)], stdout=subprocess.PIPE, text=True,
-                            cwd=REPO)
+    proc = subprocess.Popen([sys.executable, str(script), str(chain_file)], stdout=subprocess.PIPE, text=True, cwd=REPO)
     killed_at = None
     t0 = time.time()
     for line in proc.stdout:
@@ -372,9 +377,10 @@ def test_sigkill_then_resume(tmp_path):
                 break
         assert time.time() - t0 < 120
     proc.wait()
+    proc.stdout.close()
     assert killed_at is not None and proc.returncode == -signal.SIGKILL
     # what the file holds after the kill: a prefix of the run, at least the steps reported before the kill
-    backend = _emcee_backend_class()(chain_file)
+    backend = CheckpointBackend(chain_file)
     backend.load_file()
     stored = backend.iteration
     before = backend.chain[:stored].copy()
@@ -388,7 +394,7 @@ def test_sigkill_then_resume(tmp_path):
     ref = run_emcee(lp, mu, KILL_OPTS)
     a = resumed.samples[500:].reshape(-1, 3)
     b = ref.samples[500:].reshape(-1, 3)
-    from naraehon_fit.posterior.sampler import _tau
+    from naraehon_fit.posterior.autocorr import integrated_time as _tau
 
     ess = 1500 * 16 / np.max(_tau(ref.samples[500:]))
     for i in range(3):
@@ -417,8 +423,7 @@ def test_resume_refuses_another_problem(tmp_path):
 
 # --- identifiability on the real model ------------------------------------------------------------------------
 
-ID_OPTS = PosteriorOptions(walkers=32, seed=1, prior_draws=3000,
-                           convergence={"check_every": 100, "max_steps": 1200})
+ID_OPTS = PosteriorOptions(walkers=32, seed=1, prior_draws=3000, convergence={"check_every": 100, "max_steps": 1200})
 
 
 @pytest.fixture(scope="module")
@@ -438,7 +443,7 @@ def test_wide_area_scale_set_by_prior(wide_and_spot):
     """Wide illumination: the reflectance depends on sigma_a, sigma_s' only through alpha' (MODEL.md), so the
     posterior of the length scale is its prior (exactly: the likelihood does not depend on it) while alpha'
     is determined; the report says so, and the Fisher information has the scale's directions singular."""
-    problem, theta, lp, res = wide_and_spot["wide"]
+    _, _, lp, res = wide_and_spot["wide"]
     ident = res.identifiability
     text = " ".join(ident["set_by_prior"])
     assert "sigma_a in its scale" in text and "sigma_s_prime in its scale" in text
@@ -461,7 +466,7 @@ def test_wide_area_scale_set_by_prior(wide_and_spot):
 def test_small_spot_determines_the_scale(wide_and_spot):
     """A spot (0.02 mm) small against the diffusion length (~0.1 mm here): sigma_a and sigma_s' are determined
     by the data, not the prior; no singular Fisher direction; the truth lies inside the 95% intervals."""
-    problem, theta, lp, res = wide_and_spot["spot"]
+    problem, _, _, res = wide_and_spot["spot"]
     ident = res.identifiability
     assert not ident["common_scale"]["set_by_prior"]
     assert ident["common_scale"]["posterior_over_prior_width"] < 0.3

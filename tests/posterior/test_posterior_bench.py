@@ -10,8 +10,14 @@ REPO = pathlib.Path(__file__).resolve().parents[2]
 
 
 def test_bench_posterior_smoke():
-    out = subprocess.run([sys.executable, str(REPO / "benchmarks" / "bench_posterior.py"), "--smoke"],
-                         capture_output=True, text=True, cwd=REPO, timeout=600)
+    out = subprocess.run(
+        [sys.executable, str(REPO / "benchmarks" / "bench_posterior.py"), "--smoke"],
+        check=False,
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        timeout=600,
+    )
     assert out.returncode == 0, out.stderr[-3000:]
     res = json.loads(out.stdout)
     assert res["smoke"] is True

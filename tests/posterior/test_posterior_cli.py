@@ -15,13 +15,14 @@ REPO = pathlib.Path(__file__).resolve().parents[2]
 
 
 def _write_case(tmp: pathlib.Path, max_steps: int) -> pathlib.Path:
-    problem, _, ms = small_problem(0.05, seed=4)
+    _, _, ms = small_problem(0.05, seed=4)
     lines = []
     for i, m in enumerate(ms):
         f = tmp / f"grain{i}.csv"
         rows = "\n".join(f"{w:g},{v:.10g},{s:.6g}" for w, v, s in zip(m.wavelength_nm, m.values, m.std))
-        f.write_text("# SYNTHETIC: naraehon_fit.posterior.cases.small_problem(0.05, seed=4)\n"
-                     f"wavelength_nm,value,std\n{rows}\n")
+        f.write_text(
+            f"# SYNTHETIC: naraehon_fit.posterior.cases.small_problem(0.05, seed=4)\nwavelength_nm,value,std\n{rows}\n"
+        )
         lines.append(f"  - {{file: {f.name}, grain_size_um: {m.grain_size_um:g}}}")
     cfg = tmp / "case.yaml"
     cfg.write_text(
@@ -39,8 +40,14 @@ def _write_case(tmp: pathlib.Path, max_steps: int) -> pathlib.Path:
 
 
 def _run(*args):
-    return subprocess.run([sys.executable, "-m", "naraehon_fit.cli.main", *args], capture_output=True, text=True,
-                          cwd=REPO, timeout=600)
+    return subprocess.run(
+        [sys.executable, "-m", "naraehon_fit.cli.main", *args],
+        check=False,
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        timeout=600,
+    )
 
 
 def test_cli_posterior_cap_exit_status_and_resume(tmp_path):

@@ -113,12 +113,12 @@ def test_dark_not_below_white_in_fit_range(tmp_path):
     S = D + 5000.0
     for n, c in (("s", S), ("d", D), ("w", W)):
         _ov(tmp_path / f"{n}.txt", wl, c)
-    e = _err(read_measurement, tmp_path / "s.txt", dark=tmp_path / "d.txt", white=tmp_path / "w.txt",
-             fit_range_nm=(400, 700))
+    e = _err(
+        read_measurement, tmp_path / "s.txt", dark=tmp_path / "d.txt", white=tmp_path / "w.txt", fit_range_nm=(400, 700)
+    )
     assert "w.txt" in str(e) and e.line == 2 + 16 and "550" in str(e) and "d.txt:18" in str(e)
     # outside the fit range the point is dropped (no reflectance is defined there)
-    m = read_measurement(tmp_path / "s.txt", dark=tmp_path / "d.txt", white=tmp_path / "w.txt",
-                         fit_range_nm=(600, 700))
+    m = read_measurement(tmp_path / "s.txt", dark=tmp_path / "d.txt", white=tmp_path / "w.txt", fit_range_nm=(600, 700))
     assert 550.0 not in m.wavelength_nm
 
 

@@ -1,6 +1,8 @@
 """Config files: schema, unknown keys with key paths and lines, path resolution, the data root's precedence, and the
 shipped configs (synthetic and the real USGS series)."""
 
+import csv
+import json
 import math
 import pathlib
 import shutil
@@ -90,7 +92,9 @@ def test_unknown_keys_name_path_and_line(tmp_path, text, key, line):
 def test_bad_values_are_errors(tmp_path):
     e = pytest.raises(InputError, load_config, _write(tmp_path, BASE + "model: {grain_law: cubic}\n")).value
     assert e.key == "model.grain_law" and "cubic" in str(e)
-    e = pytest.raises(InputError, load_config, _write(tmp_path, BASE.replace("incidence_deg: 45", "incidence_deg: 90"))).value
+    e = pytest.raises(
+        InputError, load_config, _write(tmp_path, BASE.replace("incidence_deg: 45", "incidence_deg: 90"))
+    ).value
     assert e.key == "defaults.geometry.incidence_deg" and "90" in str(e) and e.line == 4
     e = pytest.raises(InputError, load_config, _write(tmp_path, "pigment: [unclosed\n")).value
     assert "invalid YAML" in str(e)
@@ -115,7 +119,9 @@ def test_grain_without_size_names_config_and_measurement(tmp_path, grain, monkey
     e = pytest.raises(InputError, cfg.load_measurements).value
     assert "c.yaml" in str(e) and "measurements[1].grain" in str(e) and "grain_size_um" in str(e)
     assert e.line == 9
-    ok = load_config(_write(tmp_path, text.replace(f"grain: {grain}\n", f"grain: {grain}\n    grain_size_um: 150\n"), "d.yaml"))
+    ok = load_config(
+        _write(tmp_path, text.replace(f"grain: {grain}\n", f"grain: {grain}\n    grain_size_um: 150\n"), "d.yaml")
+    )
     assert ok.load_measurements()[1].grain_size_um == 150.0
 
 
@@ -136,11 +142,15 @@ def test_fit_range_beyond_data_via_config(tmp_path, monkeypatch):
 
 
 @pytest.mark.parametrize(
-    "name,n,law", [("gunjo", 9, "scattering"), ("gunjo-natural", 2, "scattering"), ("rokusho", 2, "power"), ("gunryoku", 6, "scattering")]
+    "name,n,law",
+    [
+        ("gunjo", 9, "scattering"),
+        ("gunjo-natural", 2, "scattering"),
+        ("rokusho", 2, "power"),
+        ("gunryoku", 6, "scattering"),
+    ],
 )
 def test_shipped_synthetic_configs(name, n, law, monkeypatch):
-    import json
-
     monkeypatch.delenv("NARAEHON_DATA", raising=False)
     path = CONFIGS / f"{name}.yaml"
     text = path.read_text()
@@ -160,11 +170,9 @@ def test_shipped_synthetic_configs(name, n, law, monkeypatch):
 
 
 def test_usgs_malachite_config(shared_data, monkeypatch):
-    import csv
-
     monkeypatch.delenv("NARAEHON_DATA", raising=False)
+    cfg = load_config(CONFIGS / "malachite_usgs.yaml")
     with pytest.warns(InputWarning) as rec:
-        cfg = load_config(CONFIGS / "malachite_usgs.yaml")
         ms = cfg.load_measurements()
     msgs = " ".join(str(w.message) for w in rec)
     assert "2508.2" in msgs and "overlap" in msgs
@@ -174,7 +182,8 @@ def test_usgs_malachite_config(shared_data, monkeypatch):
     assert ms[1].grain_size_um == pytest.approx(math.sqrt(5 * 74), abs=0.05)
     # values are the file's cells (independent csv readback at 500.14 nm)
     f = shared_data / "usgs_splib07" / "splib07_av95_pigment_minerals.csv"
-    rows = list(csv.reader(f.open()))
+    with f.open() as fh:
+        rows = list(csv.reader(fh))
     row = next(r for r in rows if r[0] == "500.14")
     for m in ms:
         j = rows[0].index(m.provenance.extra["column"])
@@ -188,8 +197,12 @@ def test_usgs_malachite_config(shared_data, monkeypatch):
 
 def test_usgs_empty_cell_inside_fit_range_is_an_error(shared_data, tmp_path, monkeypatch):
     monkeypatch.delenv("NARAEHON_DATA", raising=False)
-    text = (CONFIGS / "malachite_usgs.yaml").read_text().replace(
-        "wavelength_nm: {start: 400, stop: 700, step: 10}", "wavelength_nm: {start: 2400, stop: 2508.2, step: 0.1}"
+    text = (
+        (CONFIGS / "malachite_usgs.yaml")
+        .read_text()
+        .replace(
+            "wavelength_nm: {start: 400, stop: 700, step: 10}", "wavelength_nm: {start: 2400, stop: 2508.2, step: 0.1}"
+        )
     )
     cfg = load_config(_write(tmp_path, text), data_root=shared_data)
     with warnings.catch_warnings():

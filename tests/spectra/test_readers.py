@@ -100,8 +100,15 @@ def test_oceanoptics_raw_counts_reduce_to_reflectance(tmp_path, spectrasuite):
     fw = _oceanview(tmp_path / "w.txt", wl, W, scans=50, spectrasuite=spectrasuite)
     t = read_oceanoptics(fs)
     assert t.scans == 10 and t.wavelength_nm.size == wl.size
-    m = read_measurement(fs, "spectrasuite" if spectrasuite else "oceanview", dark=fd, white=fw,
-                         white_reflectance=rw, geometry=Geometry(45.0, 0.0), fit_range_nm=(400, 700))
+    m = read_measurement(
+        fs,
+        "spectrasuite" if spectrasuite else "oceanview",
+        dark=fd,
+        white=fw,
+        white_reflectance=rw,
+        geometry=Geometry(45.0, 0.0),
+        fit_range_nm=(400, 700),
+    )
     np.testing.assert_allclose(m.values, R_true, rtol=1e-12, atol=1e-14)
     assert m.provenance.extra["dark"]["sha256"] == sha256_file(fd)
 
@@ -116,8 +123,12 @@ def test_white_reflectance_spectrum_file(tmp_path):
     (tmp_path / "rw.csv").write_text("wavelength_nm,reflectance\n" + "".join(f"{a},{b}\n" for a, b in zip(rwl, rwv)))
     for n, c in (("s", S), ("d", D), ("w", W)):
         _oceanview(tmp_path / f"{n}.txt", wl, c)
-    m = read_measurement(tmp_path / "s.txt", dark=tmp_path / "d.txt", white=tmp_path / "w.txt",
-                         white_reflectance=str(tmp_path / "rw.csv"))
+    m = read_measurement(
+        tmp_path / "s.txt",
+        dark=tmp_path / "d.txt",
+        white=tmp_path / "w.txt",
+        white_reflectance=str(tmp_path / "rw.csv"),
+    )
     # R_white is linear in wavelength, so its linear interpolation is exact
     np.testing.assert_allclose(m.values, 0.25 * (0.95 + 0.0001 * (wl - 380.0)), rtol=1e-13)
 
@@ -128,7 +139,7 @@ def test_reduce_counts_std_matches_monte_carlo():
     D, W, S = np.array([1540.0]), np.array([1540.0 + 20000.0]), np.array([1540.0 + 4000.0])
     scans = (10, 50, 50)
     n = 200_000
-    draw = lambda x, k: x + rng.normal(0, 1, n) * np.sqrt(noise.variance(x, k))  # noqa: E731
+    draw = lambda x, k: x + rng.normal(0, 1, n) * np.sqrt(noise.variance(x, k))
     d = draw(D, 50)
     R_mc = (draw(S, 10) - d) / (draw(W, 50) - d) * 0.99
     _, std = reduce_counts(S, D, W, 0.99, noise=noise, scans=scans)
@@ -162,7 +173,7 @@ def test_resample_std_linear_propagation_monte_carlo():
 
 def test_resample_sprague_reproduces_a_smooth_function():
     wl = np.arange(380.0, 781.0, 5.0)
-    f = lambda x: 0.3 + 0.2 * np.sin(x / 40.0)  # noqa: E731
+    f = lambda x: 0.3 + 0.2 * np.sin(x / 40.0)
     r = Measurement(wl, f(wl)).resample(np.arange(401.0, 700.0, 7.0), method="sprague")
     np.testing.assert_allclose(r.values, f(r.wavelength_nm), atol=1e-6)
 
@@ -170,9 +181,15 @@ def test_resample_sprague_reproduces_a_smooth_function():
 def test_json_round_trip_is_exact(tmp_path):
     wl = np.array([400.0, 400.1 + 1e-12, 500.0 / 3.0 + 400.0, 700.0])
     v = np.array([0.1 + 0.2, 1e-300, 5e-324, math.pi / 7])
-    m = Measurement(wl, v, std=np.array([1e-3, 2e-3, math.e * 1e-4, 0.0]),
-                    geometry=Geometry(45.0, 10.0, 170.0, 0.5, "bidirectional"),
-                    grain=6, grain_size_um=130.0, sample={"pigment": "x", "note": "ü"})
+    m = Measurement(
+        wl,
+        v,
+        std=np.array([1e-3, 2e-3, math.e * 1e-4, 0.0]),
+        geometry=Geometry(45.0, 10.0, 170.0, 0.5, "bidirectional"),
+        grain=6,
+        grain_size_um=130.0,
+        sample={"pigment": "x", "note": "ü"},
+    )
     p = tmp_path / "m.json"
     m.to_json(p)
     back = read_measurement(p)
@@ -204,8 +221,13 @@ def test_usgs_malachite_columns_read_exactly(shared_data):
     j = names.index(col)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", InputWarning)
-        m = read_measurement(f, column=col, wavelength_overlap="drop",
-                             geometry=Geometry(8.0, 0.0, kind="hemispherical"), fit_range_nm=(400, 700))
+        m = read_measurement(
+            f,
+            column=col,
+            wavelength_overlap="drop",
+            geometry=Geometry(8.0, 0.0, kind="hemispherical"),
+            fit_range_nm=(400, 700),
+        )
     # independent readback: the first spectrometer's rows, up to 687.0 nm
     first = [(float(r[0]), float(r[j])) for r in rows[1:33]]
     np.testing.assert_array_equal(m.wavelength_nm[:32], [a for a, _ in first])

@@ -1,10 +1,10 @@
 """The synthetic example set: it is what its truth file says (checked by rebuilding the truth from truth.json alone),
 its noise is what its stated std says (z-scores), it shows the paper's trends, and it is deterministic."""
 
+import itertools
 import json
 import pathlib
 import re
-import warnings
 
 import jax.numpy as jnp
 import numpy as np
@@ -16,8 +16,12 @@ from naraehon_fit.spectra.synth import SERIES, main, make_series
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
 SYNTH = REPO / "data" / "measurements" / "synthetic"
-CONFIG_OF = {"gunjo-artificial": "gunjo", "gunjo-natural": "gunjo-natural", "rokusho-natural": "rokusho",
-             "gunryoku-artificial": "gunryoku"}
+CONFIG_OF = {
+    "gunjo-artificial": "gunjo",
+    "gunjo-natural": "gunjo-natural",
+    "rokusho-natural": "rokusho",
+    "gunryoku-artificial": "gunryoku",
+}
 
 
 @pytest.fixture(scope="module")
@@ -33,10 +37,19 @@ def _truth_spectrum(t, wl, d_um):
     ss = t["sigma_s_prime_parameters"]
     sigma_s = ss["s0"] * (wl / 550.0) ** (-ss["b"])
     np.testing.assert_allclose(sigma_a, np.interp(wl, t["wavelength_nm"], t["sigma_a_mm"]), rtol=1e-12)
-    p = PigmentParameters(jnp.asarray(sigma_a), jnp.asarray(sigma_s), jnp.asarray(t["eta"]), jnp.asarray(t["m_ref"]),
-                          jnp.asarray(t["beta"]), jnp.asarray(t["k"]), jnp.asarray(t["gamma"]), t["d_ref_um"])
-    return t["instrument_scale"] * np.asarray(predict_spectrum(p, Geometry(**t["geometry"]), d_um, t["grain_law"],
-                                                                t["beckmann_normalization"]))
+    p = PigmentParameters(
+        jnp.asarray(sigma_a),
+        jnp.asarray(sigma_s),
+        jnp.asarray(t["eta"]),
+        jnp.asarray(t["m_ref"]),
+        jnp.asarray(t["beta"]),
+        jnp.asarray(t["k"]),
+        jnp.asarray(t["gamma"]),
+        t["d_ref_um"],
+    )
+    return t["instrument_scale"] * np.asarray(
+        predict_spectrum(p, Geometry(**t["geometry"]), d_um, t["grain_law"], t["beckmann_normalization"])
+    )
 
 
 @pytest.mark.parametrize("name", SERIES)
@@ -84,11 +97,11 @@ def _peak(m, lo, hi):
 
 @pytest.mark.parametrize("name", SERIES)
 def test_paper_trends(name):
-    ms, truth = make_series(name, noise=False)
+    ms, _ = make_series(name, noise=False)
     ms = sorted(ms, key=lambda m: m.grain_size_um)  # finest first
     vis = [(m.wavelength_nm >= 400) & (m.wavelength_nm <= 700) for m in ms]
     mean = [m.values[v].mean() for m, v in zip(ms, vis)]
-    assert all(a > b for a, b in zip(mean, mean[1:])), "finer grains must be brighter"
+    assert all(a > b for a, b in itertools.pairwise(mean)), "finer grains must be brighter"
     for m in ms:
         if name.startswith("gunjo"):
             assert 470 <= _peak(m, 420, 640) <= 520  # azurite blue

@@ -1,4 +1,4 @@
-"""The colour helper process of fit-pigment (naraehon_fit/_offload.py, started by naraehon_fit_cli).
+"""The colour helper process of fit-pigment (naraehon_fit/startup/helper.py, started by naraehon_fit_cli).
 
 The reference for every check is the same function run in this process: the helper must change where the
 colour work is done, never its result; and a helper that dies or errs must leave the results unchanged too.
@@ -13,13 +13,17 @@ import pathlib
 import subprocess
 import sys
 
+import matplotlib.image as mpimg
 import numpy as np
 import pytest
 
 import naraehon_fit_cli
-from naraehon_fit.startup import helper as _offload
+from naraehon_fit import load_config
+from naraehon_fit.outputs.colour import delta_e2000
+from naraehon_fit.outputs.plots import render_png
 from naraehon_fit.spectra.measurement import _colour_resample, _interpolate
-from naraehon_fit.outputs.report import delta_e2000, render_png
+from naraehon_fit.startup import helper as _offload
+from tests.cli.test_cli import _small_config
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
 
@@ -54,8 +58,14 @@ def test_helper_results_equal_local_results(helper):
     grid = np.arange(400.0, 701.0, 10.0)
     a = np.clip(rng.uniform(0.05, 0.9, (5, grid.size)), 0, 1)
     b = np.clip(a + rng.normal(0, 0.02, a.shape), 0, 1)
-    plot = dict(wavelength_nm=grid, d_um=np.array([5.0, 10.0, 20.0, 40.0, 80.0]), data=a, model=b,
-                labels=[f"#{i} ΔE=1.00" for i in range(5)], title="test  law: paper")
+    plot = {
+        "wavelength_nm": grid,
+        "d_um": np.array([5.0, 10.0, 20.0, 40.0, 80.0]),
+        "data": a,
+        "model": b,
+        "labels": [f"#{i} ΔE=1.00" for i in range(5)],
+        "title": "test  law: paper",
+    }
     local = {m: _interpolate(x, y, grid, m) for m in ("linear", "cubic")}
     local_de = delta_e2000(grid, a, b)
     local_png = render_png(**plot)
@@ -65,12 +75,14 @@ def test_helper_results_equal_local_results(helper):
         job = _offload.submit(render_png, **plot)  # answered in order, after the two above
         remote_png = job.result()
         summary = helper.summary()
+        # the jobs' modules (and their packages, whose __init__s import JAX) were imported there without JAX
+        mods = _offload.run(_offload.loaded_modules)
     assert summary["used"] and summary["calls"] == 4 and summary["failure"] is None
-    for m in local:
-        np.testing.assert_array_equal(remote[m], local[m])
+    assert helper.summary()["calls"] == 5 and helper.summary()["failure"] is None
+    assert "jax" not in mods and "jaxlib" not in mods and "equinox" not in mods, mods
+    for m, expected in local.items():
+        np.testing.assert_array_equal(remote[m], expected)
     np.testing.assert_array_equal(remote_de, local_de)
-    import matplotlib.image as mpimg
-
     np.testing.assert_array_equal(mpimg.imread(io.BytesIO(remote_png)), mpimg.imread(io.BytesIO(local_png)))
 
 
@@ -115,15 +127,28 @@ def test_launcher_skips_the_helper_where_it_cannot_help(monkeypatch):
 def test_fit_pigment_command_with_the_helper(tmp_path):
     """The real command (launcher + helper) on a small SYNTHETIC config: the spectra it fitted were resampled by
     the helper, its ΔE and fit.png computed there; each equals what this process computes from the same files."""
-    from tests.cli.test_cli import _small_config
-
-    from naraehon_fit import load_config
-
     cfg = _small_config(tmp_path)
     out = tmp_path / "out"
     env = {**os.environ, "NARAEHON_FIT_HELPER": "1"}
-    r = subprocess.run([sys.executable, "-m", "naraehon_fit_cli", "--config", str(cfg), "--out", str(out),
-                        "--no-posterior", "--quiet"], capture_output=True, text=True, env=env, cwd=REPO, timeout=600)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "naraehon_fit_cli",
+            "--config",
+            str(cfg),
+            "--out",
+            str(out),
+            "--no-posterior",
+            "--quiet",
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=REPO,
+        timeout=600,
+        check=False,
+    )
     assert r.returncode == 0, r.stderr[-3000:]
     doc = json.loads((out / "fit.json").read_text())
     helper = doc["timings"]["colour_helper"]
@@ -137,11 +162,10 @@ def test_fit_pigment_command_with_the_helper(tmp_path):
     model = np.array([s["model"] for s in doc["spectra"]])
     for s in doc["spectra"]:
         np.testing.assert_array_equal(s["data"], by_file[s["file"]])
-    np.testing.assert_allclose([s["delta_e2000"] for s in doc["spectra"]], delta_e2000(wl, model, data),
-                               rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(
+        [s["delta_e2000"] for s in doc["spectra"]], delta_e2000(wl, model, data), rtol=1e-12, atol=1e-12
+    )
     png = (out / "fit.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
-    import matplotlib.image as mpimg
-
     assert mpimg.imread(io.BytesIO(png)).shape[:2] == (650, 800)
     assert not list(out.glob(".*.tmp"))

@@ -11,11 +11,11 @@ import dataclasses
 import numpy as np
 import pytest
 
-from naraehon_fit.startup import programs as _program_cache
-
 from naraehon_fit import synth
-from naraehon_fit.fit.core import FitFailed, _gauss_newton_decrease, fit_pigment
+from naraehon_fit.fit import FitFailed, fit_pigment
 from naraehon_fit.fit.options import FitOptions, ModelOptions
+from naraehon_fit.fit.solve import gauss_newton_decrease as _gauss_newton_decrease
+from naraehon_fit.startup import programs as _program_cache
 
 MODEL = ModelOptions(grain_law="scattering")
 FIT = FitOptions(solver="lm", wavelength_nm={"start": 400, "stop": 700, "step": 50})

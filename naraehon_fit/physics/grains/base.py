@@ -1,3 +1,4 @@
+# pyright: reportUnknownMemberType=false
 """The interface every grain law implements (section 4-3 of the paper, MODEL.md note 4).
 
 A grain law says how a swatch of grain size d (µm) differs from the reference size d_ref: through a multiplier
@@ -28,6 +29,14 @@ def darkening_factor(d_um: ArrayLike, d_ref_um: ArrayLike, k: ArrayLike = 1.0) -
     k = 1 is the paper's R_d / sigma_p (section 4-3), the constant absorbed by the reference size d_ref.
 
     Example: ``darkening_factor(20.0, 10.0, 1.0)`` is 0.5 (a grain twice the reference size, half the level).
+
+    Args:
+        d_um: grain size d, µm (> 0).
+        d_ref_um: reference grain size, µm (> 0).
+        k: the exponent (dimensionless).
+
+    Returns:
+        (d_ref/d)^k, dimensionless, broadcast over the inputs.
     """
     check_range("d_um", d_um, 0.0, float("inf"), lo_open=True, unit="um")
     check_range("d_ref_um", d_ref_um, 0.0, float("inf"), lo_open=True, unit="um")
@@ -43,12 +52,21 @@ def roughness_from_grain(
     The paper gives no formula: this power law is the project's parametrisation.
 
     Example: ``roughness_from_grain(40.0, 0.2, 10.0, 0.5)`` is 0.4.
+
+    Args:
+        d_um: grain size d, µm (> 0).
+        m_ref: Beckmann roughness at the reference size (> 0).
+        d_ref_um: reference grain size, µm (> 0).
+        beta: the roughness exponent (dimensionless).
+
+    Returns:
+        m, dimensionless, broadcast over the inputs.
     """
     check_range("d_um", d_um, 0.0, float("inf"), lo_open=True, unit="um")
     check_range("m_ref", m_ref, 0.0, float("inf"), lo_open=True)
     check_range("d_ref_um", d_ref_um, 0.0, float("inf"), lo_open=True, unit="um")
     d_um = jnp.asarray(d_um)
-    return m_ref * jnp.exp(beta * (jnp.log(d_um) - jnp.log(d_ref_um)))
+    return jnp.exp(beta * (jnp.log(d_um) - jnp.log(d_ref_um))) * m_ref  # (the product commutes exactly)
 
 
 class GrainLaw(abc.ABC):
@@ -82,6 +100,9 @@ class GrainLaw(abc.ABC):
             d_um: grain size, µm (> 0).
             d_ref_um: reference grain size, µm (> 0).
             exponent: the value of :attr:`exponent` (ignored by a law without one).
+
+        Returns:
+            (sigma_s' multiplier, darkening factor), each dimensionless and 1 at ``d_um == d_ref_um``.
         """
 
     @property

@@ -9,7 +9,7 @@ from __future__ import annotations
 from naraehon_fit.errors import InputError
 from naraehon_fit.physics.grains.base import GrainLaw
 
-__all__ = ["register", "get_law", "law_names"]
+__all__ = ["get_law", "law_names", "register"]
 
 _LAWS: dict[str, GrainLaw] = {}
 
@@ -17,7 +17,9 @@ _LAWS: dict[str, GrainLaw] = {}
 def register(cls: type[GrainLaw]) -> type[GrainLaw]:
     """Class decorator: register one instance of ``cls`` under ``cls.name`` (a name may be registered once)."""
     if cls.name in _LAWS and type(_LAWS[cls.name]) is not cls:
-        raise ValueError(f"grain law {cls.name!r} is registered twice ({type(_LAWS[cls.name]).__name__}, {cls.__name__})")
+        raise ValueError(
+            f"grain law {cls.name!r} is registered twice ({type(_LAWS[cls.name]).__name__}, {cls.__name__})"
+        )
     _LAWS[cls.name] = cls()
     return cls
 

@@ -13,9 +13,11 @@ __all__ = ["grain_size_table", "grain_size_um"]
 
 
 @functools.lru_cache(maxsize=1)
-def grain_size_table() -> MappingProxyType:
+def grain_size_table() -> MappingProxyType[int, float]:
     """Table 1: grain number -> mean particle size in µm (read-only mapping)."""
-    raw = json.loads(resources.files("naraehon_fit").joinpath("data/grain_sizes.json").read_text())
+    raw: dict[str, dict[str, float]] = json.loads(
+        resources.files("naraehon_fit").joinpath("data/grain_sizes.json").read_text()
+    )
     return MappingProxyType({int(k): float(v) for k, v in raw["mean_size_um"].items()})
 
 

@@ -1,0 +1,209 @@
+"""``fit-pigment --config X.yaml``: fit one shared parameter set to a pigment's grain series, write fit.json.
+
+The steps: read the config and its measurements (:func:`_read_inputs`), fit, compare the grain laws, sample the
+posterior and write the files (:func:`_fit_and_write`), print the summary (:func:`_print_summary`). Exit status
+0, 1 (the fit failed), 2 (usage or input error) or 3 (the posterior did not converge); see
+:mod:`naraehon_fit.cli.main`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+import time
+from collections.abc import Callable, Sequence
+from typing import Any, NamedTuple
+
+import numpy as np
+from rich.console import Console
+from rich.status import Status
+
+from naraehon_fit.cli.messages import print_error
+from naraehon_fit.cli.summary import posterior_lines, summary_tables
+from naraehon_fit.config import Config, load_config
+from naraehon_fit.errors import FitFailed, InputError
+from naraehon_fit.fit import FitOptions, FitResult, compare_laws, fit_pigment
+from naraehon_fit.outputs import delta_e2000
+from naraehon_fit.outputs.save import law_row, write_fit
+from naraehon_fit.posterior import PosteriorResult, sample_posterior
+from naraehon_fit.spectra.measurement import Measurement
+from naraehon_fit.startup import helper
+from naraehon_fit.startup.jax_cache import enable_compilation_cache
+
+__all__ = ["main"]
+
+PROG = "fit-pigment"
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog=PROG,
+        description="Fit one shared parameter set to a pigment's grain series (see also: fit-pigment predict -h).",
+    )
+    p.add_argument("--config", required=True, help="the pigment's YAML config")
+    p.add_argument("--out", help="output folder (default: the config's output)")
+    p.add_argument("--data-root", help="folder the measurement files are relative to (or $NARAEHON_DATA)")
+    p.add_argument("--no-posterior", action="store_true", help="least squares only, no posterior sampling")
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the posterior chain stored in the output directory (posterior_chain.h5)",
+    )
+    p.add_argument("--compare-laws", action="store_true", help="fit the paper, power and scattering laws too")
+    p.add_argument("--seed", type=int, help="seed of the extra starts (and of the sampler)")
+    p.add_argument("--quiet", action="store_true", help="no progress and no summary table (errors are printed)")
+    return p
+
+
+class _Inputs(NamedTuple):
+    config: Config
+    fit_options: FitOptions
+    out_dir: pathlib.Path
+    measurements: list[Measurement]
+
+
+class _Outcome(NamedTuple):
+    result: FitResult
+    delta_e: np.ndarray
+    comparison: list[dict[str, Any]] | None
+    posterior: PosteriorResult | None
+    written: list[Any]
+
+
+def main(argv: Sequence[str], *, t_start: float) -> int:
+    """Run a fit with the command line ``argv``; returns the exit status.
+
+    **Arguments:** ``argv`` (the arguments after ``fit-pigment``), ``t_start`` (when the process started,
+    ``time.perf_counter``, for fit.json's ``process_s``)."""
+    args = _parser().parse_args(argv)
+    progress = Console(stderr=True, quiet=args.quiet)
+    cache = enable_compilation_cache()
+    t0 = time.perf_counter()
+    try:
+        inputs = _read_inputs(args, progress)
+    except (OSError, ValueError) as e:  # InputError included; an unreadable file too
+        print_error(PROG, "input error", e)
+        return 2
+    timings: dict[str, Any] = {"read_s": time.perf_counter() - t0}
+    try:
+        with progress.status("fitting") as status:
+            outcome = _fit_and_write(args, inputs, status, timings, cache, t_start)
+    except InputError as e:
+        print_error(PROG, "input error", e)
+        return 2
+    except FitFailed as e:
+        print_error(PROG, "the fit failed", f"{e}\nnothing was written.")
+        return 1
+    _print_summary(Console(quiet=args.quiet), outcome, t_start)
+    post = outcome.posterior
+    if post is not None and not post.converged:
+        print_error(PROG, "the posterior did not converge", post.chain.reason)
+        return 3
+    return 0
+
+
+def _read_inputs(args: argparse.Namespace, progress: Console) -> _Inputs:
+    """The config (with ``--seed`` applied to the fit's options), the output folder and the measurements."""
+    cfg = load_config(args.config, data_root=args.data_root)
+    fit_options = cfg.fit
+    if args.seed is not None:
+        fit_options = fit_options.model_copy(update={"seed": int(args.seed)})
+    out_dir = pathlib.Path(args.out) if args.out else cfg.output_dir
+    with progress.status("reading measurements"):
+        measurements = cfg.load_measurements(include_held_out=False)
+    return _Inputs(cfg, fit_options, out_dir, measurements)
+
+
+def _fit_and_write(
+    args: argparse.Namespace,
+    inputs: _Inputs,
+    status: Status,
+    timings: dict[str, Any],
+    cache: str | None,
+    t_start: float,
+) -> _Outcome:
+    """Fit, compare the laws (``--compare-laws``), sample the posterior (unless ``--no-posterior`` or the config
+    turns it off) and write fit.json, fit.png and the posterior's files; ``timings`` receives the stages'."""
+    cfg, fit_options = inputs.config, inputs.fit_options
+
+    def progress(msg: str) -> None:
+        status.update(msg)
+
+    t1 = time.perf_counter()
+    result = fit_pigment(inputs.measurements, cfg.model, fit_options, progress=progress)
+    timings["fit_s"] = time.perf_counter() - t1
+    comparison = None
+    if args.compare_laws:
+        status.update("comparing grain laws")
+        laws = compare_laws(inputs.measurements, cfg.model, fit_options, progress=progress)
+        comparison = [law_row(law, r) for law, r in laws]
+    status.update("colour differences and plot")
+    t2 = time.perf_counter()
+    de = delta_e2000(result.wavelength_nm, result.model_spectra, result.problem.y)
+    post = None
+    if not args.no_posterior and cfg.posterior.enabled:
+        post = _sample_posterior(args, inputs, result, status, progress, timings)
+    written = write_fit(
+        result,
+        inputs.out_dir,
+        posterior=post,
+        comparison=comparison,
+        config_path=str(cfg.path) if cfg.path else None,
+        config_sha256=cfg.sha256,
+        delta_e=de,
+        timings={
+            **timings,
+            "compilation_cache": cache,
+            "colour_helper": _helper_status(),
+            "process_s": time.perf_counter() - t_start,
+        },
+    )
+    timings["report_s"] = time.perf_counter() - t2
+    return _Outcome(result, de, comparison, post, written)
+
+
+def _sample_posterior(
+    args: argparse.Namespace,
+    inputs: _Inputs,
+    result: FitResult,
+    status: Status,
+    progress: Callable[[str], None],
+    timings: dict[str, Any],
+) -> PosteriorResult:
+    """The posterior of the config's ``posterior`` options (``--seed`` applied; ``--resume`` continues)."""
+    t3 = time.perf_counter()
+    popts = inputs.config.posterior
+    if args.seed is not None:
+        popts = popts.model_copy(update={"seed": int(args.seed)})
+    status.update(f"sampling the posterior ({popts.sampler})")
+    post = sample_posterior(
+        result, popts, out_dir=inputs.out_dir, resume=args.resume, progress=progress, fit_options=inputs.fit_options
+    )
+    timings["posterior_s"] = time.perf_counter() - t3
+    return post
+
+
+def _helper_status() -> dict | str:
+    st = helper.status()
+    return "none (colour work done in this process)" if st is None else st
+
+
+def _print_summary(out: Console, outcome: _Outcome, t_start: float) -> None:
+    """The summary tables, the parameters at a bound, undetermined or poorly determined, the posterior's
+    summary and the files written (nothing with ``--quiet``)."""
+    result = outcome.result
+    for tbl in summary_tables(result, outcome.delta_e, outcome.comparison):
+        out.print(tbl)
+    pinned = result.at_bounds()
+    if pinned:
+        out.print("[yellow]at a bound of its range (the data push it there; no 1σ):[/] " + "; ".join(pinned))
+    und = result.undetermined()
+    if und:
+        out.print("[yellow]not determined by the data:[/] " + "; ".join(und))
+    poor = result.poorly_determined()
+    if poor:
+        out.print("[yellow]poorly determined (1σ > 50%):[/] " + "; ".join(poor))
+    if outcome.posterior is not None:
+        for line in posterior_lines(outcome.posterior):
+            out.print(line, highlight=False, markup=False)
+    out.print(f"wrote {', '.join(str(p) for p in outcome.written)} in {time.perf_counter() - t_start:.2f} s")

@@ -1,0 +1,296 @@
+"""The solve: one jitted program that runs the selected solvers from every start and picks the best run.
+
+The residuals carry their structured Jacobian in a JVP rule (:func:`residual_function`), so that each of
+optimistix's linearisations costs one Jacobian. A run is usable when optimistix reports success, or when it
+stopped at ``max_steps`` at a stationary point: a Gauss--Newton step from its end, limited to one unit per
+singular direction, would lower the cost by at most ``fit.stationary_tol`` residual variances
+(:func:`gauss_newton_decrease`). The program goes through the traced-program cache
+(:func:`naraehon_fit.startup.programs.call_cached`), keyed by :func:`program_parts`.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float
+
+from naraehon_fit.fit.options import FitOptions
+from naraehon_fit.fit.problem import FitProblem
+from naraehon_fit.fit.solvers import MAX_STEPS_REACHED, SUCCESSFUL, RunOutput, selected_solvers
+from naraehon_fit.fit.start import start_theta
+from naraehon_fit.startup.programs import call_cached
+
+__all__ = [
+    "SolveOutput",
+    "gauss_newton_decrease",
+    "make_solve",
+    "program_parts",
+    "residual_function",
+    "solve",
+]
+
+
+def residual_function(problem: FitProblem) -> tuple[Callable, Callable, Callable]:
+    """The residuals as a function with an explicit Jacobian in its JVP rule.
+
+    optimistix linearises the residual function at several places of its loop; with this rule each
+    linearisation is the structured Jacobian (computed once) times the tangent, which keeps both the compiled
+    program and the per-step cost to one Jacobian.
+
+    Arguments:
+        problem: the prepared problem.
+
+    Returns:
+        ``(residuals, plain, jacobian)``, each a function of ``(theta, y, w)``: the residuals with the JVP rule,
+        the same without it, and the Jacobian (n_data, n).
+    """
+
+    def plain(theta, y, w):
+        return problem.residuals(theta, y, w)
+
+    @jax.custom_jvp
+    def residuals(theta, y, w):
+        return plain(theta, y, w)
+
+    jacobian = _structured_jacobian(problem)
+
+    @residuals.defjvp
+    def _jvp(primals, tangents):
+        theta, y, w = primals
+        d_theta, d_y, d_w = tangents
+        jac = jacobian(theta, y, w)
+        r = plain(theta, y, w)
+        pred_minus_y = r / jnp.ravel(w)
+        return r, jac @ d_theta - jnp.ravel(d_y * w) + pred_minus_y * jnp.ravel(d_w)
+
+    return residuals, plain, jacobian
+
+
+def _structured_jacobian(problem: FitProblem) -> Callable:
+    """The Jacobian of the weighted residuals with their structure used: the spectrum at lambda depends on the
+    spectral values at lambda only, so their block is diagonal per wavelength (one JVP each for alpha' and
+    sigma_s'), and only the few scalar parameters get a dense column (jax.jacfwd)."""
+    param = problem.param
+    n_wl = problem.wavelength_nm.size
+    sa, st = param.slices["logit_albedo"], param.slices["log_sigma_s"]
+    assert sa.start == 0 and st.start == sa.stop, "theta layout: spectral blocks first"
+    rest = np.arange(st.stop, param.size)
+
+    def jacobian(theta, y, w):
+        spec = param.spectral_values(theta)
+        wflat = jnp.reshape(w, (-1, n_wl))
+
+        def pred_spec(a_wl, t_wl):
+            return problem.predict_all(theta, (a_wl, t_wl)) * wflat
+
+        ones = jnp.ones_like(spec[0])
+        zeros = jnp.zeros_like(spec[0])
+        _, da = jax.jvp(pred_spec, spec, (ones, zeros))
+        _, dt = jax.jvp(pred_spec, spec, (zeros, ones))
+        eye = jnp.eye(n_wl, dtype=theta.dtype)
+        ja = (da[:, :, None] * eye[None]).reshape(-1, n_wl)
+        jt = (dt[:, :, None] * eye[None]).reshape(-1, n_wl)
+        if param.basis is not None:
+            ja = ja @ jnp.asarray(param.basis, theta.dtype)
+        if param.basis_s is not None:
+            jt = jt @ jnp.asarray(param.basis_s, theta.dtype)
+        cols = [ja, jt]  # theta is laid out [logit_albedo, log_sigma_s, scalars..., scales...]
+        if rest.size:
+
+            def pred_rest(u):
+                th = theta.at[jnp.asarray(rest)].set(u)
+                return (problem.predict_all(th, spec) * wflat).ravel()
+
+            cols.append(jax.jacfwd(pred_rest)(theta[jnp.asarray(rest)]))
+        return jnp.concatenate(cols, axis=1)
+
+    return jacobian
+
+
+def gauss_newton_decrease(jac, r, rcond, max_step=1.0) -> Float[Array, ""]:
+    """The cost decrease that a Gauss--Newton step from here predicts, each of its components along the right
+    singular vectors v_k of the Jacobian limited to ``max_step`` (in the unconstrained parameters theta).
+
+    With J = U S V^T and g = U^T r, the linear model's cost along v_k is 1/2 (g_k + s_k t)^2: the unlimited step
+    t = -g_k / s_k gains g_k^2 / 2 (the whole Gauss--Newton decrease is 1/2 |P r|^2, P the projector onto the
+    Jacobian's range), a step limited to |t| <= T gains |g_k| s_k T - s_k^2 T^2 / 2. The limit keeps a direction
+    the data hardly determine (s_k tiny, where the linear model would ask for a step of tens of units, i.e. many
+    e-folds of a bounded parameter's odds or scale) from counting with a gain that no nearby point offers.
+    Directions with s_k <= rcond * s_max are left out. Zero at a stationary point of the cost.
+
+    Arguments:
+        jac: the Jacobian, (n_data, n); r: the residuals, (n_data,).
+        rcond: the relative singular-value cut-off; max_step: the limit T per direction.
+
+    Returns:
+        The predicted decrease of 1/2 |r|^2.
+    """
+    u, sv, _ = jnp.linalg.svd(jac, full_matrices=False)
+    keep = sv > rcond * sv[0]
+    g = jnp.abs(u.T @ r)
+    s_safe = jnp.where(keep, sv, 1.0)
+    within = g <= s_safe * max_step
+    gain = jnp.where(within, 0.5 * g * g, g * s_safe * max_step - 0.5 * (s_safe * max_step) ** 2)
+    return jnp.sum(jnp.where(keep, gain, 0.0))
+
+
+def _residual_variance(costs, problem: FitProblem):
+    """The variance unit of the stationarity test: 1 for std-weighted residuals (the cost is chi^2 / 2), else
+    the residual variance 2 cost / (n - p) of each run."""
+    if problem.weighted:
+        return jnp.ones_like(costs)
+    return 2.0 * costs / max(problem.n_data - problem.param.size, 1)
+
+
+def program_parts(problem: FitProblem, fit: FitOptions) -> list[bytes | str]:
+    """Everything the solve program of :func:`make_solve` closes over (its key in the program cache): the
+    options, the parametrisation (grid, bases, names), the grain sizes and geometries, the rho_dt method. The
+    data and weights are arguments of the program, not part of it."""
+    param = problem.param
+    parts: list[bytes | str] = [
+        "fit-solve-v2",
+        fit.model_dump_json(),
+        param.model.model_dump_json(),
+        repr(param.d_ref_um),
+        repr(param.n_scales),
+        repr(param.names),
+        repr(sorted((k, v.start, v.stop) for k, v in param.slices.items())),
+        np.ascontiguousarray(param.wavelength_nm).tobytes(),
+        np.ascontiguousarray(problem.d_um).tobytes(),
+        problem.rho_dt_method,
+        repr(problem.weighted),
+        repr(len(problem.measurements)),
+    ]
+    for b in (param.basis, param.basis_s):
+        parts.append(b"none" if b is None else np.ascontiguousarray(b).tobytes() + repr(b.shape).encode())
+    for g in problem.groups:
+        parts += [
+            repr(g.geometry),
+            np.ascontiguousarray(g.index).tobytes(),
+            np.ascontiguousarray(g.d_um).tobytes(),
+            np.ascontiguousarray(g.scale_index).tobytes(),
+        ]
+    return parts
+
+
+def _pick_best(runs: RunOutput, problem: FitProblem, fit: FitOptions):
+    """(index of the best run, predicted decreases, stationary flags, success flags) over the flattened runs:
+    the lowest cost among the usable runs (successful or stationary), else the lowest cost."""
+    decrease = jax.vmap(functools.partial(gauss_newton_decrease, rcond=fit.rcond))(runs.jacobian, runs.residuals)
+    ok = runs.status == SUCCESSFUL
+    stationary = (
+        (runs.status == MAX_STEPS_REACHED)
+        & (decrease <= fit.stationary_tol * _residual_variance(runs.cost, problem))
+        & (fit.stationary_tol > 0)
+    )
+    usable = ok | stationary
+    best = jnp.argmin(jnp.where(usable, runs.cost, jnp.inf))
+    best = jnp.where(jnp.any(usable), best, jnp.argmin(runs.cost))
+    return best, decrease, stationary, ok
+
+
+def make_solve(problem: FitProblem, fit: FitOptions) -> Callable:
+    """One jitted program: (y, weight, start offsets) -> a dict of arrays: per run (solver-major over starts)
+    theta, status code, steps, cost, predicted decrease, stationary and success flags; for the best run: its
+    index, residuals, Jacobian, model spectra and the physical quantities with their Jacobian; and the start."""
+    solvers = selected_solvers(fit)
+    residuals, _, _ = residual_function(problem)
+    # A jit inside the program: optimistix traces the residuals (and their JVPs, batched for the Jacobian) many
+    # times over for each solver; through a jitted function every retrace after the first reuses its jaxpr
+    # (BENCHMARKS.md "fit").
+    residuals = jax.jit(residuals)
+
+    def fn(theta, args):
+        return residuals(theta, *args)
+
+    def flat_q(theta):
+        # The pytree order (sorted keys), the same as jax.eval_shape's dict in the result's quantities.
+        return jnp.concatenate([jnp.ravel(v) for v in jax.tree_util.tree_leaves(problem.param.quantities(theta))])
+
+    # XLA's default options (other optimisation levels were measured slower overall: BENCHMARKS.md)
+    @jax.jit
+    def program(y, w, offsets):
+        theta0 = start_theta(problem, fit, y)
+        starts = theta0[None, :] + offsets
+        per_solver = []
+        for solver in solvers:  # every solver from every start: (solver, start) flattened, solver-major
+
+            def one(theta0, y, w, solver=solver):
+                return solver.run(fn, theta0, (y, w), fit)
+
+            if offsets.shape[0] == 1:
+                per_solver.append(jax.tree_util.tree_map(lambda o: o[None], one(starts[0], y, w)))
+            else:
+                per_solver.append(jax.vmap(one, in_axes=(0, None, None))(starts, y, w))
+        runs = jax.tree_util.tree_map(lambda *o: jnp.concatenate(o, axis=0), *per_solver)
+        best, decrease, stationary, ok = _pick_best(runs, problem, fit)
+        theta = runs.theta[best]
+        r = runs.residuals[best]
+        return {
+            "theta0": theta0,
+            "thetas": runs.theta,
+            "codes": runs.status,
+            "steps": runs.steps,
+            "costs": runs.cost,
+            "best": best,
+            "r": r,
+            "jac": runs.jacobian[best],
+            "decrease": decrease,
+            "stationary": stationary,
+            "succeeded": ok,
+            "q": flat_q(theta),
+            "jq": jax.jacfwd(flat_q)(theta),
+            "pred": y + jnp.reshape(r, y.shape) / w,
+        }
+
+    return program
+
+
+class SolveOutput(NamedTuple):
+    """What the solve program returns (NumPy), and whether the program came from the cache.
+
+    Per run (solver-major over starts): ``thetas`` (n_runs, n), ``codes`` (status codes), ``steps``, ``costs``,
+    ``decrease`` (predicted Gauss--Newton decrease), ``stationary``, ``succeeded``. For the best run ``best``:
+    ``r`` (n_data,), ``jac`` (n_data, n), ``pred`` the model spectra (n_meas, n_wl), ``q`` the flattened physical
+    quantities and ``jq`` their Jacobian. ``theta0`` is the data-driven start; ``program_cache`` is ``hit``,
+    ``stored`` or ``off`` (see :func:`naraehon_fit.startup.programs.call_cached`).
+    """
+
+    theta0: np.ndarray
+    thetas: np.ndarray
+    codes: np.ndarray
+    steps: np.ndarray
+    costs: np.ndarray
+    best: int
+    r: np.ndarray
+    jac: np.ndarray
+    decrease: np.ndarray
+    stationary: np.ndarray
+    succeeded: np.ndarray
+    q: np.ndarray
+    jq: np.ndarray
+    pred: np.ndarray
+    program_cache: str
+
+
+def solve(problem: FitProblem, fit: FitOptions, offsets: np.ndarray) -> SolveOutput:
+    """Run the solve program of ``problem`` (through the program cache) from the start plus each offset.
+
+    Arguments:
+        problem: the prepared problem; fit: the fit options.
+        offsets: the start offsets in theta, (n_starts, n) (see :func:`naraehon_fit.fit.start.start_offsets`).
+
+    Returns:
+        The program's outputs as NumPy arrays.
+    """
+    dtype = jnp.result_type(float)
+    args = (jnp.asarray(problem.y, dtype), jnp.asarray(problem.weight, dtype), jnp.asarray(offsets, dtype))
+    cache_info: dict[str, str] = {}
+    out = call_cached(lambda: make_solve(problem, fit), program_parts(problem, fit), *args, stats=cache_info)
+    out = {k: np.asarray(v) for k, v in jax.block_until_ready(out).items()}
+    return SolveOutput(**{**out, "best": int(out["best"])}, program_cache=cache_info["program_cache"])

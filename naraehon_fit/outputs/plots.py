@@ -1,0 +1,89 @@
+"""``fit.png``: data (points) and model (lines) per grain, residuals below, an optional posterior band.
+
+:func:`render_png` runs in the fit-pigment helper process when there is one (:mod:`naraehon_fit.startup.helper`):
+this module must not import JAX, and it takes plain numpy arrays and strings (:func:`plot_inputs`). matplotlib is
+imported inside :func:`render_png`: it costs about half a second that ``import naraehon_fit`` should not pay.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from naraehon_fit.startup.helper import submit
+
+__all__ = ["plot_inputs", "render_png", "submit_plot"]
+
+
+def _f64(v) -> np.ndarray:
+    """A plain float64 numpy array: what is sent to the helper process (a JAX array would import JAX there)."""
+    return np.asarray(v, dtype=np.float64)
+
+
+def plot_inputs(result: Any, delta_e: np.ndarray, band: dict | None = None) -> dict[str, Any]:
+    """What :func:`render_png` draws, as plain numpy arrays and strings (picklable: the helper process renders it).
+
+    **Arguments:**
+        result: a :class:`~naraehon_fit.FitResult`.
+        delta_e: CIEDE2000 per measurement (shown in the legend).
+        band: a posterior predictive band ("p2.5", "p97.5", shaped like the data), or None.
+    """
+    prob = result.problem
+    labels = []
+    for i, m in enumerate(prob.measurements):
+        lab = f"#{m.grain} " if m.grain is not None else ""
+        labels.append(lab + f"{prob.d_um[i]:g} µm  ΔE={float(delta_e[i]):.2f}")
+    synthetic = any(bool((m.sample or {}).get("synthetic")) for m in prob.measurements)
+    title = f"{(prob.measurements[0].sample or {}).get('pigment', '')}  law: {result.grain_law}"
+    return {
+        "wavelength_nm": _f64(prob.wavelength_nm),
+        "d_um": _f64(prob.d_um),
+        "data": _f64(prob.y),
+        "model": _f64(result.model_spectra),
+        "labels": labels,
+        "title": title + ("  (SYNTHETIC data)" if synthetic else ""),
+        "band": None if band is None else {k: _f64(band[k]) for k in ("p2.5", "p97.5")},
+    }
+
+
+def render_png(wavelength_nm, d_um, data, model, labels, title, band=None) -> bytes:
+    """fit.png from :func:`plot_inputs`: data (points) and model (lines) per grain, finest first, residuals
+    below; ``band`` ("p2.5", "p97.5", shaped like ``data``) a shaded 95% posterior predictive band.
+
+    **Returns:** the PNG file's bytes.
+    """
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    from matplotlib import cm
+    from matplotlib.figure import Figure
+
+    wl = wavelength_nm
+    fig = Figure(figsize=(8.0, 6.5), dpi=100)
+    ax, axr = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [3, 1.2]})
+    colours = cm.viridis(np.linspace(0.0, 0.9, len(labels)))  # type: ignore[attr-defined]
+    for c, i in zip(colours, np.argsort(d_um)):
+        ax.plot(wl, data[i], "o", ms=3, color=c)
+        ax.plot(wl, model[i], "-", lw=1.2, color=c, label=labels[i])
+        if band is not None:
+            ax.fill_between(wl, band["p2.5"][i], band["p97.5"][i], color=c, alpha=0.25, lw=0)
+        axr.plot(wl, data[i] - model[i], "-", lw=1.0, color=c)
+    ax.set_ylabel("reflectance factor")
+    ax.set_title(title, fontsize=10)
+    ax.legend(fontsize=7, ncol=2, frameon=False)
+    axr.axhline(0.0, color="k", lw=0.6)
+    axr.set_ylabel("data − model")
+    axr.set_xlabel("wavelength (nm)")
+    # fixed margins for this fixed figure size (tight_layout would draw the figure twice)
+    fig.subplots_adjust(left=0.085, right=0.985, top=0.955, bottom=0.075, hspace=0.06)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    return buf.getvalue()
+
+
+def submit_plot(result: Any, delta_e: np.ndarray, band: dict | None = None):
+    """Start rendering fit.png (in the fit-pigment helper process when there is one); ``.result()`` is the PNG."""
+    return submit(render_png, **plot_inputs(result, delta_e, band))

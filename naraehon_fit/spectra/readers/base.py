@@ -1,0 +1,97 @@
+"""What every reader shares: the columns read from a file (:class:`Table`), the columns asked for, the cells.
+
+A format is a :class:`TableFormat` (its file holds columns that :func:`~naraehon_fit.read_measurement` turns
+into a :class:`~naraehon_fit.Measurement`: units, order, range, reduction, checks) or a
+:class:`MeasurementFormat` (its file holds a whole measurement). Formats are found by name in
+:mod:`naraehon_fit.spectra.readers.registry`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import pathlib
+from collections.abc import Callable
+from typing import NamedTuple
+
+import numpy as np
+
+from naraehon_fit.errors import InputError
+from naraehon_fit.spectra.measurement import Measurement
+
+__all__ = ["Columns", "MeasurementFormat", "Table", "TableFormat", "number", "read_lines"]
+
+
+@dataclasses.dataclass(frozen=True)
+class Table:
+    """Columns read from a file before they become a Measurement (internal).
+
+    ``lines[i]`` is the 1-based line number of row i in the file."""
+
+    file: str
+    wavelength_nm: np.ndarray
+    values: np.ndarray
+    std: np.ndarray | None
+    header: dict[str, str]
+    lines: np.ndarray
+    column: str
+    scans: int = 1
+
+
+class Columns(NamedTuple):
+    """The columns asked for by name (None: the reader's default)."""
+
+    value: str | None = None
+    wavelength: str | None = None
+    std: str | None = None
+
+
+@dataclasses.dataclass(frozen=True)
+class TableFormat:
+    """A format whose file holds a wavelength column and a value column: ``read(path, columns) -> Table``."""
+
+    name: str
+    suffixes: tuple[str, ...]
+    read: Callable[[str | os.PathLike, Columns], Table]
+
+
+@dataclasses.dataclass(frozen=True)
+class MeasurementFormat:
+    """A format whose file holds a whole measurement: ``load(path) -> Measurement``."""
+
+    name: str
+    suffixes: tuple[str, ...]
+    load: Callable[[str | os.PathLike], Measurement]
+
+
+def read_lines(path: str | os.PathLike) -> list[str]:
+    """The file's lines (UTF-8, with or without BOM, else Latin-1); missing, folder or empty: InputError."""
+    p = pathlib.Path(path)
+    if not p.exists():
+        raise InputError("file not found", file=str(path))
+    if p.is_dir():
+        raise InputError("is a folder, not a file", file=str(path))
+    try:
+        text = p.read_text(encoding="utf-8-sig")
+    except UnicodeDecodeError:
+        text = p.read_text(encoding="latin-1")
+    if not text.strip():
+        raise InputError("file is empty", file=str(path))
+    return text.splitlines()
+
+
+def number(cell: str, file: str, line: int, column: str) -> float:
+    """A float from a cell; empty cells are NaN here (decided by the caller), words are errors."""
+    c = cell.strip()
+    if c == "":
+        return math.nan
+    try:
+        x = float(c)
+    except ValueError:
+        raise InputError(f"column '{column}': {c!r} is not a number", file=file, line=line) from None
+    if not math.isfinite(x):
+        raise InputError(
+            f"column '{column}': {c!r} is not a finite number (NaN/Inf are not allowed)", file=file, line=line
+        )
+    return x
