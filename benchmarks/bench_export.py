@@ -22,7 +22,7 @@ import tempfile
 import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, os.path.join(HERE, "..", "tests"))
+sys.path.insert(0, os.path.join(HERE, "..", "tests", "outputs"))
 sys.path.insert(0, HERE)
 
 PIGMENTS = ("gunjo-artificial", "gunjo-natural", "gunryoku", "rokusho")

@@ -105,46 +105,10 @@ def _bic(problem: FitProblem, cost: float) -> float:
     return n * math.log(max(2.0 * cost, 1e-300) / n) + p * math.log(n)
 
 
-def fit_pigment(
-    measurements: Sequence[Measurement],
-    model: ModelOptions | None = None,
-    fit: FitOptions | None = None,
-    *,
-    progress: Callable[[str], None] | None = None,
+def _result(
+    problem: FitProblem, fit: FitOptions, out: SolveOutput, runs: tuple[RunReport, ...], timings: dict[str, float]
 ) -> FitResult:
-    """Fit one shared parameter set to a pigment's grain series.
-
-    Arguments:
-        measurements: the series (any geometries; grain sizes from ``grain_size_um`` or Table 1).
-        model: the model options (grain law, basis, eta model, d_ref, fixed parameters, nuisance scales).
-        fit: the fit options (grid, solver, tolerances, starts, weighting).
-        progress: optional callback receiving a short message per stage.
-
-    Returns:
-        A converged :class:`FitResult`.
-
-    Raises:
-        InputError: bad input (missing sizes, fit range beyond the data, ...).
-        FitFailed: the solver did not converge from any start.
-    """
-    model = model or ModelOptions()
-    fit = fit or FitOptions()
-    timings: dict[str, float] = {}
-    t0 = time.perf_counter()
-    problem = prepare(measurements, model, fit)
-    offsets = start_offsets(problem, fit.multistart, fit.seed)
-    timings["prepare_s"] = time.perf_counter() - t0
-    n = offsets.shape[0]
-    if progress is not None:
-        progress(
-            f"solving {problem.param.size} parameters on {problem.n_data} data points ({fit.solver}, "
-            f"{n} start{'s' if n > 1 else ''})"
-        )
-    t1 = time.perf_counter()
-    out = solve(problem, fit, offsets)
-    timings["solve_s"] = time.perf_counter() - t1
-    runs = _run_reports(out, fit, n)
-    _raise_unless_usable(out, runs, fit, n)
+    """The fit's result from a usable solve: covariance, quantities with 1 sigma, BIC, the solver's report."""
     t2 = time.perf_counter()
     theta = out.thetas[out.best]
     cov = covariance(problem, out.r, out.jac, out.jq, fit.rcond)
@@ -170,3 +134,45 @@ def fit_pigment(
         timings=timings,
         theta_start=out.theta0,
     )
+
+
+def fit_pigment(
+    measurements: Sequence[Measurement],
+    model: ModelOptions | None = None,
+    fit: FitOptions | None = None,
+    *,
+    progress: Callable[[str], None] | None = None,
+) -> FitResult:
+    """Fit one shared parameter set to a pigment's grain series.
+
+    Arguments:
+        measurements: the series (any geometries; grain sizes from ``grain_size_um`` or Table 1).
+        model: the model options (grain law, basis, eta model, d_ref, fixed parameters, nuisance scales).
+        fit: the fit options (grid, solver, tolerances, starts, weighting).
+        progress: optional callback receiving a short message per stage.
+
+    Returns:
+        A converged :class:`FitResult`.
+
+    Raises:
+        InputError: bad input (missing sizes, fit range beyond the data, ...).
+        FitFailed: the solver did not converge from any start.
+    """
+    model = model or ModelOptions()
+    fit = fit or FitOptions()
+    t0 = time.perf_counter()
+    problem = prepare(measurements, model, fit)
+    offsets = start_offsets(problem, fit.multistart, fit.seed)
+    timings = {"prepare_s": time.perf_counter() - t0}
+    n_starts = offsets.shape[0]
+    if progress is not None:
+        progress(
+            f"solving {problem.param.size} parameters on {problem.n_data} data points ({fit.solver}, "
+            f"{n_starts} start{'s' if n_starts > 1 else ''})"
+        )
+    t1 = time.perf_counter()
+    out = solve(problem, fit, offsets)
+    timings["solve_s"] = time.perf_counter() - t1
+    runs = _run_reports(out, fit, n_starts)
+    _raise_unless_usable(out, runs, fit, n_starts)
+    return _result(problem, fit, out, runs, timings)

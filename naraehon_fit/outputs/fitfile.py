@@ -8,7 +8,8 @@ diffuser), the CIEDE2000 colour difference per spectrum, the identifiability rep
   the versions :func:`read_fit` reads (a change of the document bumps the version and adds an upgrade of the
   older documents to :func:`read_fit`).
 * :class:`FitDocument` is the document as typed models; ``naraehon_fit/data/fit.schema.json`` is its JSON Schema,
-  generated from them (:func:`naraehon_fit.outputs.schemas.write_schemas`).
+  generated from them (:func:`naraehon_fit.outputs.schemas.write_schemas`). Its required keys are those a reader
+  needs (what ``fit-pigment export`` and :func:`naraehon_fit.load_fit` use); the writer writes them all.
 * :func:`read_fit` reads a file once into a :class:`FitFile`: the typed document, its SHA-256 and the
   :class:`~naraehon_fit.FittedModel` that predicts from it.
 
@@ -84,17 +85,18 @@ class Quantity(_Section):
 
 
 class SpectrumEntry(_Section):
-    """One measurement: its data, the model at the fit and the residuals."""
+    """One measurement: its data, the model at the fit and the residuals (a reader needs only the grain and
+    the geometry)."""
 
     file: str | None = None
     sha256: str | None = None
     label: str | None = None
-    grain: int | None
-    grain_size_um: float
+    grain: int | None = None
+    grain_size_um: float | None = None
     geometry: GeometryEntry
-    data: list[_Number]
+    data: list[_Number] | None = None
     std: list[_Number] | None = None
-    model: list[_Number]
+    model: list[_Number] | None = None
     rms: _Number = None
     max_abs_residual: _Number = None
     delta_e2000: _Number = None

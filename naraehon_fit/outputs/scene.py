@@ -25,11 +25,13 @@ import yaml
 
 from naraehon_fit.errors import InputError
 from naraehon_fit.outputs.library import COLOUR_MODES, GrainRequest
+from naraehon_fit.outputs.renderers import RENDERERS
 from naraehon_fit.physics.geometry import Geometry
 
 __all__ = ["FORMATS", "TABLES", "Scene", "load_scene"]
 
-FORMATS = ("json", "pbrt", "mitsuba", "blender", "exr")
+#: the export formats: the JSON library alone, each registered renderer, the OpenEXR tables
+FORMATS = ("json", *RENDERERS, "exr")
 TABLES = ("rho_dt_lut", "profile", "swatches")
 _TOP = {"renderer", "colour", "pigments", "tables", "swatch_geometry"}
 _PIG = {"name", "grains", "grain_sizes_um"}

@@ -153,15 +153,9 @@ def _tau_breakpoints(c: Array, s: Array, m: Array, dtype: jnp.dtype, n_fill: int
     return pts
 
 
-def _reflected_fraction(cos_o: Array, m: Array, eta: Array, n_tau: int, n_phi: int, n_fill: int) -> Array:
-    r"""\int f_r(\omega_o, \omega_i) cos(theta_i) d\omega_i for the unit Beckmann distribution (module docstring)."""
-    dtype = jnp.result_type(cos_o, m, eta, float)
-    c = jnp.asarray(cos_o, dtype)
-    m = jnp.asarray(m, dtype)
-    eta = jnp.asarray(eta, dtype)
-    s = _safe_sqrt((1.0 - c) * (1.0 + c))
-
-    # tau nodes: (..., P * n_tau)
+def _tau_nodes(c: Array, s: Array, m: Array, dtype: jnp.dtype, n_tau: int, n_fill: int) -> tuple[Array, Array]:
+    """Nodes tau and weights w e^{-tau} of the slope axis, shape (..., P * n_tau): Gauss--Legendre on each piece
+    between the split points of :func:`_tau_breakpoints`, after the end-smoothing map."""
     bp = _tau_breakpoints(c, s, m, dtype, n_fill)
     lo, hi = bp[..., :-1, None], bp[..., 1:, None]
     st, wt = _tau_rule(n_tau)
@@ -178,6 +172,17 @@ def _reflected_fraction(cos_o: Array, m: Array, eta: Array, n_tau: int, n_phi: i
     jac = jnp.where(geo, tau_geo * log_r, hi - lo)
     tau = tau.reshape(*bp.shape[:-1], -1)
     wtau = (jac * wt).reshape(tau.shape) * jnp.exp(-tau)
+    return tau, wtau
+
+
+def _reflected_fraction(cos_o: Array, m: Array, eta: Array, n_tau: int, n_phi: int, n_fill: int) -> Array:
+    r"""\int f_r(\omega_o, \omega_i) cos(theta_i) d\omega_i for the unit Beckmann distribution (module docstring)."""
+    dtype = jnp.result_type(cos_o, m, eta, float)
+    c = jnp.asarray(cos_o, dtype)
+    m = jnp.asarray(m, dtype)
+    eta = jnp.asarray(eta, dtype)
+    s = _safe_sqrt((1.0 - c) * (1.0 + c))
+    tau, wtau = _tau_nodes(c, s, m, dtype, n_tau, n_fill)
 
     # Half-vector geometry at each tau node, with a phi axis appended.
     ce = c[..., None, None]

@@ -120,6 +120,40 @@ def _concrete_scalar(x: ArrayLike) -> float | None:
     return float(a) if a.ndim == 0 else None
 
 
+def _at_fixed_cos(cos_theta: float, lnm: Array, e: Array, dtype: jnp.dtype) -> Array:
+    """The table at one concrete cos(theta), its c axis contracted in NumPy (:func:`_contract_cos`)."""
+    t = _table()
+    coefs = jnp.asarray(_contract_cos(cos_theta), dtype)  # (P_m, P_eta, n, n)
+    lnm, e = jnp.broadcast_arrays(lnm, e)
+    im, xm = _locate(lnm, t["lnm_edges"])
+    ie, xe = _locate(e, t["eta_edges"])
+    block = coefs[im, ie]
+    return _clenshaw(_clenshaw(block, xe[..., None]), xm)  # block[..., j, k]: j over ln m, k over eta
+
+
+def _at_traced_cos(c: Array, lnm: Array, e: Array, dtype: jnp.dtype) -> Array:
+    """The table at traced (or array) cos(theta): the three axes evaluated per point, in batches beyond _BATCH."""
+    t = _table()
+    c, lnm, e = jnp.broadcast_arrays(c, lnm, e)
+    coefs = jnp.asarray(t["coefs"], dtype)  # (P_c, P_m, P_eta, n, n, n)
+
+    def one(args: tuple[Array, Array, Array]) -> Array:
+        cc, ll, ee = args
+        ic, xc = _locate(cc, t["c_edges"])
+        im, xm = _locate(ll, t["lnm_edges"])
+        ie, xe = _locate(ee, t["eta_edges"])
+        block = coefs[ic, im, ie]
+        # block[..., i, j, k]: i over cos, j over ln m, k over eta
+        return _clenshaw(_clenshaw(_clenshaw(block, xe[..., None, None]), xm[..., None]), xc)
+
+    shape = c.shape
+    flat = (jnp.ravel(c), jnp.ravel(lnm), jnp.ravel(e))
+    if flat[0].size > _BATCH:
+        mapped = cast(Array, jax.lax.map(one, flat, batch_size=_BATCH))  # (lax.map is untyped)
+        return mapped.reshape(shape)
+    return one(flat).reshape(shape)
+
+
 def rho_dt_table(
     cos_theta: ArrayLike,
     roughness: ArrayLike,
@@ -147,7 +181,7 @@ def rho_dt_table(
     dtype = jnp.result_type(cos_theta, roughness, eta, float)
     m = jnp.asarray(roughness, dtype)
     e = jnp.asarray(eta, dtype)
-    lnm_edges, eta_edges = t["lnm_edges"], t["eta_edges"]
+    lnm_edges = t["lnm_edges"]
     m_lo, m_hi = float(np.exp(lnm_edges[0])), float(np.exp(lnm_edges[-1]))
     # Double where: the table's argument stays in range, and so do the gradients of log and of the tail factor.
     inside_lo = m > m_lo
@@ -158,31 +192,7 @@ def rho_dt_table(
 
     c_static = _concrete_scalar(cos_theta)
     if c_static is not None:
-        coefs = jnp.asarray(_contract_cos(c_static), dtype)  # (P_m, P_eta, n, n)
-        lnm, e = jnp.broadcast_arrays(lnm, e)
-        im, xm = _locate(lnm, lnm_edges)
-        ie, xe = _locate(e, eta_edges)
-        block = coefs[im, ie]
-        val = _clenshaw(_clenshaw(block, xe[..., None]), xm)  # block[..., j, k]: j over ln m, k over eta
+        val = _at_fixed_cos(c_static, lnm, e, dtype)
     else:
-        c = jnp.asarray(cos_theta, dtype)
-        c, lnm, e = jnp.broadcast_arrays(c, lnm, e)
-        coefs = jnp.asarray(t["coefs"], dtype)  # (P_c, P_m, P_eta, n, n, n)
-
-        def one(args: tuple[Array, Array, Array]) -> Array:
-            cc, ll, ee = args
-            ic, xc = _locate(cc, t["c_edges"])
-            im, xm = _locate(ll, lnm_edges)
-            ie, xe = _locate(ee, eta_edges)
-            block = coefs[ic, im, ie]
-            # block[..., i, j, k]: i over cos, j over ln m, k over eta
-            return _clenshaw(_clenshaw(_clenshaw(block, xe[..., None, None]), xm[..., None]), xc)
-
-        shape = c.shape
-        flat = (jnp.ravel(c), jnp.ravel(lnm), jnp.ravel(e))
-        if flat[0].size > _BATCH:
-            mapped = cast(Array, jax.lax.map(one, flat, batch_size=_BATCH))  # (lax.map is untyped)
-            val = mapped.reshape(shape)
-        else:
-            val = one(flat).reshape(shape)
+        val = _at_traced_cos(jnp.asarray(cos_theta, dtype), lnm, e, dtype)
     return 1.0 - (1.0 - val) * tail

@@ -278,7 +278,7 @@ def _sample(
 
     while not state.converged and state.iteration < cap:
         state = step(sampler, state, min(conv.check_every - state.iteration % conv.check_every, cap - state.iteration))
-        backend.flush()
+        backend.flush()  # a checkpoint: the file now holds every step sampled
         if state.iteration % conv.check_every == 0:
             state = judged_at(state, *check(state.checks, state.iteration, backend.chain, conv, worker))
     if not state.converged and state.checks.pending is not None:
@@ -287,7 +287,12 @@ def _sample(
 
 
 def _verdict(
-    state: EmceeState, backend: CheckpointBackend, cap: int, conv: ConvergenceOptions, lp: LogPosterior, worker
+    state: EmceeState,
+    backend: CheckpointBackend,
+    cap: int,
+    conv: ConvergenceOptions,
+    lp: LogPosterior,
+    worker: _TauWorker,
 ) -> tuple[str, int]:
     """(the stopping rule's verdict in words, the burn-in to discard) at the end of a run."""
     judged = state.checks.judged
