@@ -13,7 +13,7 @@ repos:
         name: ruff format --check
         entry: .venv/bin/ruff format --check --force-exclude
         language: system
-        types_or: [python, pyi]
+        types_or: [python, pyi, markdown]  # ruff also formats the Python code blocks of Markdown files
       - id: pyright
         name: pyright
         entry: .venv/bin/pyright

@@ -16,7 +16,7 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(VENV)/bin/fit-pigment --config configs/gunjo.yaml --no-posterior
 
-# `make test` runs every test not marked `slow` (the CI gate, about 10-15 min on 2 cores); `make test-all`
+# `make test` runs every test not marked `slow` (the CI gate); `make test-all`
 # adds the slow ones (long fits, posterior chains, full-geometry gradients).
 test: $(STAMP)
 	$(PY) -m pytest -n 2 -q -m "not slow"
@@ -27,11 +27,10 @@ test-all: $(STAMP)
 # The gate that .ci/run passes before the tests (and .pre-commit-config.yaml runs on commit): ruff's default
 # rules and its formatter, pyright (basic on the package, strict on naraehon_fit/physics), the documentation
 # built with warnings as errors (into site/).
-LINT_PATHS := naraehon_fit naraehon_fit_cli tests benchmarks tools notebooks/make_notebooks.py
-
+# ruff checks every Python file git does not ignore (the generated notebooks are excluded in pyproject.toml).
 lint: $(STAMP)
-	$(VENV)/bin/ruff check $(LINT_PATHS)
-	$(VENV)/bin/ruff format --check $(LINT_PATHS)
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
 
 typecheck: $(STAMP)
 	$(VENV)/bin/pyright

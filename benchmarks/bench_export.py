@@ -82,7 +82,7 @@ def bench_export(runs: int) -> None:
 
 def gray_materials(directory: str, albedo: float, m: float, eta: float) -> tuple[str, str]:
     """A gray medium (sigma_t = 1 per scene unit, reduced albedo ``albedo``) under a Beckmann-m boundary of index
-    ``eta``, written by the exporter itself (``_renderers.write_mitsuba``, RGB mode): its ``_medium``,
+    ``eta``, written by the exporter itself (``naraehon_fit.outputs.renderers``, RGB mode): its ``_medium``,
     ``_boundary`` and ``_plastic`` (roughplastic: diffuse_reflectance = R(albedo) x tbar). R and tbar come from
     the same functions the library uses (dipole_total, rho_dt_hemispherical_average). Returns (xml, id)."""
     from naraehon_fit.optics import dipole_total, rho_dt_hemispherical_average

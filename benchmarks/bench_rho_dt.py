@@ -21,6 +21,7 @@ drawn to ``benchmarks/rho_dt_pareto.png`` (``--plot PATH``; matplotlib, imported
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
 import platform
 import statistics
@@ -32,9 +33,11 @@ import numpy as np
 
 import naraehon_fit  # noqa: F401  (enables float64)
 from naraehon_fit.optics import rho_dt, rho_dt_table
-from naraehon_fit.physics import rho_dt as impl
 
 from .rho_dt_reference import rho_dt_reference
+
+# The module, not the function: naraehon_fit.physics re-exports the function rho_dt under the module's name.
+impl = importlib.import_module("naraehon_fit.physics.rho_dt")
 
 SETTINGS = [  # (n_tau, n_phi, n_fill): the front from 1e-4 to 5e-11 (five settings keep make bench short)
     (8, 6, 1),

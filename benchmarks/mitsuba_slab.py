@@ -1,5 +1,5 @@
 """Render a flat, thick slab of an exported material with Mitsuba 3 under a distant light (shared by
-tests/test_mitsuba_export.py and benchmarks/bench_export.py).
+tests/outputs/test_mitsuba_export.py and benchmarks/bench_export.py).
 
 The slab is 2000 x 2000 x 60 (scene units: mm) with its top face at z = 0, seen by an orthographic camera of a
 0.5 mm x 0.5 mm window at its centre along the view direction; a directional emitter of unit irradiance

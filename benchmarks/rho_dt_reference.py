@@ -1,6 +1,6 @@
 """Independent reference integrations of Eq. (3), rho_dt = 1 - int f_r cos(theta_i) d(omega_i), in numpy/scipy.
 
-Used by ``tests/test_rho_dt.py`` (as the truth the library is tested against) and by ``bench_rho_dt`` (for the
+Used by ``tests/physics/test_rho_dt.py`` (as the truth the library is tested against) and by ``bench_rho_dt`` (for the
 error column). Nothing here calls the library's integration code: the BRDF, Eqs. (5)-(8), is re-implemented below
 (unit-normalised Beckmann, corrected Fresnel ``g``; MODEL.md).
 

@@ -257,6 +257,9 @@ def run_module(
         err_lines.append("\n(timed out)")
     for r in readers:
         r.join(timeout=10)
+    for pipe in (p.stdout, p.stderr):
+        if pipe is not None:
+            pipe.close()
     return Outcome(
         mod, argv, rc, "".join(out_chunks), "".join(err_lines), time.perf_counter() - t0, before, _load(), quick
     )

@@ -76,7 +76,7 @@ def rho_dt(cos_o, m, eta):
 class NumpyTable:
     """rho_dt from the package's table data (see the module docstring), evaluated in NumPy. m > 0 any: the
     table's ln m range [ln 1e-4, ln 1000], below it the m -> 0 value, above it 1 - rho_dt scaled by (1000/m)^2
-    (the package's limits, MODEL.md / _rho_dt_table.py)."""
+    (the package's limits, MODEL.md / naraehon_fit/physics/rho_dt_table.py)."""
 
     def __init__(self):
         from naraehon_fit.physics.rho_dt_table import _table

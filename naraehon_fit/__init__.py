@@ -43,7 +43,7 @@ from naraehon_fit.posterior import write_corner as write_corner
 from naraehon_fit.outputs.colour import delta_e2000 as delta_e2000
 from naraehon_fit.outputs.save import export as export, save_fit as save_fit
 
-__version__ = "0.1.0"
+from naraehon_fit.version import __version__ as __version__
 
 
 def __getattr__(name):

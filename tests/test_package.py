@@ -15,6 +15,7 @@ import pathlib
 import re
 import sys
 import textwrap
+import tomllib
 
 import pytest
 
@@ -150,10 +151,31 @@ def find_cycles(graph: dict[str, set[str]]) -> list[list[str]]:
     return components
 
 
+def one_cycle(graph: dict[str, set[str]], component: list[str]) -> list[str]:
+    """A shortest import chain from the first module of a strongly connected component back to itself."""
+    start = component[0]
+    members = set(component)
+    previous: dict[str, str] = {}
+    queue = [start]
+    while queue:
+        v = queue.pop(0)
+        for w in sorted(graph[v] & members):
+            if w == start:
+                chain = [v]
+                while chain[-1] != start:
+                    chain.append(previous[chain[-1]])
+                return [start, *reversed(chain[:-1]), start] if v != start else [start, start]
+            if w not in previous:
+                previous[w] = v
+                queue.append(w)
+    return component
+
+
 def test_the_import_graph_has_no_cycle():
     graph = import_graph(PACKAGE_DIR.parent, "naraehon_fit")
     assert "naraehon_fit.physics.dipole" in graph  # the walk found the package
-    assert find_cycles(graph) == []
+    cycles = find_cycles(graph)
+    assert cycles == [], "import cycles, e.g. " + "; ".join(" -> ".join(one_cycle(graph, c)) for c in cycles)
 
 
 def test_the_cycle_check_finds_a_cycle(tmp_path):
@@ -166,8 +188,10 @@ def test_the_cycle_check_finds_a_cycle(tmp_path):
     (pkg / "sub" / "__init__.py").write_text("from cyc.sub.c import f as f\n")
     (pkg / "sub" / "c.py").write_text("def f():\n    from . import d\n    return d\n")
     (pkg / "sub" / "d.py").write_text("import cyc.a\n")
-    cycles = find_cycles(import_graph(tmp_path, "cyc"))
+    graph = import_graph(tmp_path, "cyc")
+    cycles = find_cycles(graph)
     assert cycles == [["cyc.a", "cyc.sub", "cyc.sub.c", "cyc.sub.d"]]
+    assert one_cycle(graph, cycles[0]) == ["cyc.a", "cyc.sub", "cyc.sub.c", "cyc.sub.d", "cyc.a"]
     (pkg / "sub" / "d.py").write_text("import math\n")
     assert find_cycles(import_graph(tmp_path, "cyc")) == []
 
@@ -177,7 +201,8 @@ def test_the_cycle_check_finds_a_cycle(tmp_path):
 _PRIVATE_PATTERNS = (
     (r"\boptimistix\._", "optimistix private module or name"),
     (r"\bequinox\._", "equinox private module or name"),
-    (r"\._value\b", "the private value of an optimistix RESULTS"),
+    # an optimistix solution's result (sol.result._value, result._value), not any attribute called _value
+    (r"(?i)\bresults?\._value\b", "the private value of an optimistix RESULTS"),
     (r"\b_index_to_message\b", "optimistix RESULTS._index_to_message"),
 )
 
@@ -222,7 +247,7 @@ def test_the_private_api_check_finds_uses():
     uses = private_api_uses(source)
     assert len(uses) == 3
     assert "equinox private" in uses[0] and "._value" in uses[1] and "_index_to_message" in uses[2]
-    assert private_api_uses("import optimistix as optx\nx = optx.RESULTS.successful\n") == []
+    assert private_api_uses("import optimistix as optx\nx = optx.RESULTS.successful\nself._value = 1\n") == []
 
 
 # --- the grain-law registry -----------------------------------------------------------------------------------
@@ -295,9 +320,7 @@ def test_a_law_in_a_new_module_is_found(tmp_path, monkeypatch):
     assert law_names()[-1] == "test-half"
     assert law.terms(20.0, 10.0, None) == (1.0, 0.5)
     assert not law.needs_several_sizes
-
-
-def test_the_temporary_law_is_gone():
+    monkeypatch.undo()
     assert "test-half" not in law_names()
 
 
@@ -368,3 +391,13 @@ def test_the_size_check_finds_offenders(tmp_path):
         f"big/f.py:1: long_one, {MAX_FUNCTION_LINES + 1} lines (function)",
         f"big/g.py: {MAX_MODULE_LINES + 1} lines (module)",
     ]
+
+
+# --- packaging ------------------------------------------------------------------------------------------------
+
+
+def test_the_package_ships_its_type_marker():
+    """py.typed (PEP 561) exists and is in the package data that setuptools ships."""
+    assert (PACKAGE_DIR / "py.typed").is_file()
+    pyproject = tomllib.loads((PACKAGE_DIR.parent / "pyproject.toml").read_text(encoding="utf-8"))
+    assert "py.typed" in pyproject["tool"]["setuptools"]["package-data"]["naraehon_fit"]

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -85,16 +86,17 @@ def _solver_report(
 
 def _pigment_parameters(quantities: dict[str, Quantity], d_ref_um: float) -> PigmentParameters:
     """The fitted parameters from the reported quantities (an exponent the law does not fit is neutral)."""
-    return PigmentParameters(
-        sigma_a=quantities["sigma_a"].value,
-        sigma_s_prime=quantities["sigma_s_prime"].value,
-        eta=quantities["eta"].value,
-        m_ref=quantities["m_ref"].value,
-        beta=quantities["beta"].value,
-        k=quantities["k"].value if "k" in quantities else np.asarray(1.0),
-        gamma=quantities["gamma"].value if "gamma" in quantities else np.asarray(0.0),
-        d_ref_um=d_ref_um,
-    )
+    # NumPy values (the host copy of the solution): the pytree holds them as it holds JAX arrays.
+    host: dict[str, Any] = {
+        "sigma_a": quantities["sigma_a"].value,
+        "sigma_s_prime": quantities["sigma_s_prime"].value,
+        "eta": quantities["eta"].value,
+        "m_ref": quantities["m_ref"].value,
+        "beta": quantities["beta"].value,
+        "k": quantities["k"].value if "k" in quantities else np.asarray(1.0),
+        "gamma": quantities["gamma"].value if "gamma" in quantities else np.asarray(0.0),
+    }
+    return PigmentParameters(**host, d_ref_um=d_ref_um)
 
 
 def _bic(problem: FitProblem, cost: float) -> float:

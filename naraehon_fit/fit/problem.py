@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Sequence
+from typing import Literal
 
 import jax.numpy as jnp
 import numpy as np
@@ -78,7 +79,7 @@ class FitProblem:
     d_um: np.ndarray
     groups: tuple[GeometryGroup, ...]
     labels: tuple[str, ...]
-    rho_dt_method: str = "quadrature"
+    rho_dt_method: Literal["table", "quadrature"] = "quadrature"
 
     @property
     def n_data(self) -> int:

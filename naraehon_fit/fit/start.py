@@ -42,7 +42,7 @@ def _diffuse_levels(problem: FitProblem, y, eta0: float, m0: float, beta0: float
     param = problem.param
     m = param.model
     tiny = 1e-9
-    rows = [None] * len(problem.measurements)
+    rows: dict[int, Array] = {}
     for g in problem.groups:
         d = jnp.asarray(g.d_um, y.dtype)[:, None]
         rough = m0 * (d / param.d_ref_um) ** beta0
@@ -53,8 +53,8 @@ def _diffuse_levels(problem: FitProblem, y, eta0: float, m0: float, beta0: float
         trans = sub / dipole_total(tiny, 1.0, eta0)
         est = (y[jnp.asarray(g.index)] - spec) / trans
         for row, j in enumerate(g.index):
-            rows[j] = est[row]
-    return jnp.stack(rows)
+            rows[int(j)] = est[row]
+    return jnp.stack([rows[j] for j in range(len(problem.measurements))])
 
 
 def _exponent(law: GrainLaw, m: ModelOptions, signal, xc: np.ndarray, sxx: float, dt):

@@ -73,6 +73,7 @@ def log_unbounded(x: ArrayLike, lo: float, hi: float) -> np.ndarray:
 
 def logit(p: ArrayLike) -> Float[Array, "*shape"]:
     """log(p / (1 - p)), the inverse of the logistic sigmoid (JAX), for p in (0, 1)."""
+    p = jnp.asarray(p)
     return jnp.log(p) - jnp.log1p(-p)
 
 

@@ -1,4 +1,5 @@
 # pyright: reportUnknownMemberType=false
+# (jaxlib ships no types for its compiled extension: see [tool.pyright] in pyproject.toml)
 """The dipole diffusion profile of Jensen et al. 2001 (Eq. 4), its disk integral and its total, and the inverse
 of the total in the reduced albedo."""
 

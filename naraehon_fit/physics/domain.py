@@ -1,4 +1,5 @@
 # pyright: reportUnknownMemberType=false
+# (jaxlib ships no types for its compiled extension: see [tool.pyright] in pyproject.toml)
 """Domain checks for concrete inputs.
 
 Every public function of the forward model accepts JAX tracers (under ``jit``, ``vmap`` and ``grad``) as well as

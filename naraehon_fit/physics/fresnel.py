@@ -1,4 +1,5 @@
 # pyright: reportUnknownMemberType=false
+# (jaxlib ships no types for its compiled extension: see [tool.pyright] in pyproject.toml)
 """Unpolarised Fresnel reflectance of a smooth dielectric interface, Eq. (7) of the paper (corrected)."""
 
 from __future__ import annotations

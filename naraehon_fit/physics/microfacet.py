@@ -1,4 +1,5 @@
 # pyright: reportUnknownMemberType=false
+# (jaxlib ships no types for its compiled extension: see [tool.pyright] in pyproject.toml)
 """Microfacet terms: Beckmann distribution (Eq. 8), V-cavity shadowing (Eq. 6), Torrance--Sparrow BRDF (Eq. 5)."""
 
 from __future__ import annotations

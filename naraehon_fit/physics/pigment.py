@@ -1,4 +1,5 @@
 # pyright: reportUnknownMemberType=false
+# (jaxlib ships no types for its compiled extension: see [tool.pyright] in pyproject.toml)
 """The pigment model: one parameter set per pigment, a spectrum per grain size (section 4-3 of the paper).
 
 A grain law (:mod:`naraehon_fit.physics.grains`) turns the parameters at the reference size into those of a grain
@@ -76,7 +77,7 @@ def law_terms(
 def predict_spectrum(
     params: PigmentParameters,
     geometry: Geometry,
-    grain_size_um: float,
+    grain_size_um: ArrayLike,
     law: str | GrainLaw = "paper",
     normalization: Literal["unit", "paper"] = "unit",
     rho_dt_method: Literal["quadrature", "table", "auto"] = "quadrature",

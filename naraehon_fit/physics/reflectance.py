@@ -1,4 +1,5 @@
 # pyright: reportUnknownMemberType=false
+# (jaxlib ships no types for its compiled extension: see [tool.pyright] in pyproject.toml)
 """The measurement prediction: reflectance factor of a pigment layer for a Geometry (Eqs. 2--8)."""
 
 from __future__ import annotations

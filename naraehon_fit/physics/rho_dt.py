@@ -1,4 +1,5 @@
 # pyright: reportUnknownMemberType=false
+# (jaxlib ships no types for its compiled extension: see [tool.pyright] in pyproject.toml)
 r"""Directional transmittance of the rough dielectric boundary, Eq. (3), by kink-split quadrature in slope space.
 
 Eq. (3) is :math:`\rho_{dt}(\omega_o) = 1 - \int f_r(\omega_o, \omega_i)\cos\theta_i\,d\omega_i` with the

@@ -1,4 +1,5 @@
 # pyright: reportUnknownMemberType=false
+# (jaxlib ships no types for its compiled extension: see [tool.pyright] in pyproject.toml)
 r"""Tabulated directional transmittance rho_dt(cos theta, m, eta) of Eq. (3): a piecewise Chebyshev interpolant
 of the kink-split quadrature of :mod:`naraehon_fit.physics.rho_dt`.
 

@@ -17,6 +17,7 @@ from naraehon_fit import synth
 from naraehon_fit.errors import InputError
 from naraehon_fit.fit import FitFailed, fit_grid, fit_pigment, prepare, residual_function
 from naraehon_fit.fit.options import FitOptions, ModelOptions
+from naraehon_fit.fit.parametrisation import AT_BOUND_TOL
 from naraehon_fit.fit.transforms import bspline_basis
 
 WL = np.arange(400.0, 701.0, 10.0)
@@ -190,8 +191,6 @@ def test_fit_grid_inclusive():
 def test_at_bound_flags_follow_the_sigmoid():
     """Parametrisation.at_bound: a parameter's flag is set exactly where its sigmoid is within AT_BOUND_TOL of
     0 or 1 (|u| > logit(1 - tol)), with the sign of the bound; sigma_a and sigma_t follow sigma_s'."""
-    from naraehon_fit.fit.parametrisation import AT_BOUND_TOL
-
     ms, _ = synth.make_series(PIGMENT, noise=False, seed=0)
     prob = prepare(
         ms[:3], ModelOptions(grain_law="scattering"), FitOptions(wavelength_nm={"start": 400, "stop": 700, "step": 50})

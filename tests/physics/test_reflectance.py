@@ -2,6 +2,7 @@
 for the specular term, scipy quadrature of the dipole profile over the spot for the subsurface term, numerical
 integration over the hemisphere for the directional--hemispherical kind."""
 
+import importlib
 import math
 from unittest import mock
 
@@ -13,8 +14,10 @@ from scipy import integrate
 
 import naraehon_fit as nf
 from naraehon_fit import optics
-from naraehon_fit.physics import rho_dt as _rho_dt
 from tests.physics import _mp_reference as ref
+
+# The module, not the function: naraehon_fit.physics re-exports the function rho_dt under the module's name.
+_rho_dt = importlib.import_module("naraehon_fit.physics.rho_dt")
 
 SIGMA_A = np.array([0.0, 0.01, 0.3, 2.0])
 SIGMA_S = np.array([1.0, 2.5, 0.7, 5.0])

@@ -71,6 +71,7 @@ from naraehon_fit.physics.geometry import Geometry
 from naraehon_fit.physics.grains import roughness_from_grain
 from naraehon_fit.physics.pigment import PigmentParameters, law_terms, resolve_rho_dt_method
 from naraehon_fit.physics.reflectance import reflectance_components
+from naraehon_fit.version import __version__
 
 Normalization = Literal["unit", "paper"]
 RhoDtMethod = Literal["quadrature", "table", "auto"]
@@ -417,8 +418,6 @@ def build_document(
     """
     if colour not in COLOUR_MODES:
         raise InputError(f"colour mode {colour!r}: valid values are 'spectral', 'rgb' and 'both'", key="colour")
-    # not at the top: naraehon_fit/__init__ defines __version__ after importing the subpackages
-    from naraehon_fit import __version__
 
     say = progress or (lambda msg: None)
     pigments = []

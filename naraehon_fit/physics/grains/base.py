@@ -1,4 +1,5 @@
 # pyright: reportUnknownMemberType=false
+# (jaxlib ships no types for its compiled extension: see [tool.pyright] in pyproject.toml)
 """The interface every grain law implements (section 4-3 of the paper, MODEL.md note 4).
 
 A grain law says how a swatch of grain size d (µm) differs from the reference size d_ref: through a multiplier
