@@ -21,15 +21,19 @@ __all__ = ["sha256_bytes", "sha256_file", "write_atomic", "write_bytes_atomic", 
 _CHUNK = 1 << 20
 
 
-def write_atomic(path: str | os.PathLike[str], write: Callable[[str], object]) -> pathlib.Path:
+def write_atomic(
+    path: str | os.PathLike[str], write: Callable[[str], object], *, keep_suffix: bool = True
+) -> pathlib.Path:
     """Call ``write(tmp_path)`` to fill a temporary file next to ``path``, then rename it to ``path``.
 
-    For writers that want a file name (OpenEXR, h5py). The temporary file keeps ``path``'s suffix, so that
-    libraries that choose the format by suffix behave the same. Returns ``path``.
+    For writers that want a file name (OpenEXR, h5py). With ``keep_suffix`` the temporary file ends in
+    ``.tmp`` + ``path``'s suffix, for libraries that choose the format by suffix; else it ends in ``.tmp``.
+    Returns ``path``.
     """
     path = pathlib.Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp" + path.suffix, dir=path.parent)
+    suffix = ".tmp" + (path.suffix if keep_suffix else "")
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=path.parent)
     os.close(fd)
     try:
         write(tmp)
@@ -45,20 +49,7 @@ def write_atomic(path: str | os.PathLike[str], write: Callable[[str], object]) -
 
 def write_bytes_atomic(path: str | os.PathLike[str], data: bytes) -> pathlib.Path:
     """Write ``data`` to ``path`` atomically (temporary file in the same folder, fsync, ``os.replace``)."""
-    path = pathlib.Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
-    return path
+    return write_atomic(path, lambda tmp: pathlib.Path(tmp).write_bytes(data), keep_suffix=False)
 
 
 def write_text_atomic(path: str | os.PathLike[str], text: str) -> pathlib.Path:

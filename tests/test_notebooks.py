@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import json
 import os
-import pathlib
 import re
 import shutil
 import subprocess
@@ -24,13 +23,15 @@ import sys
 
 import pytest
 
-from tests.conftest import REPO, SHARED
 from naraehon_fit.startup.jax_cache import compilation_cache_dir
+from tests.conftest import REPO, SHARED
 
 NB_DIR = REPO / "notebooks"
 NAMES = ("01_spectra.ipynb", "02_fit_and_posterior.ipynb", "03_grain_mapping_and_export.ipynb")
 
-nbformat = pytest.importorskip("nbformat", reason="the 'notebooks' extra is not installed (pip install -e '.[notebooks]')")
+nbformat = pytest.importorskip(
+    "nbformat", reason="the 'notebooks' extra is not installed (pip install -e '.[notebooks]')"
+)
 
 
 def _generator():
@@ -78,12 +79,15 @@ def test_outputs_are_stripped(name):
     if git is None or not (REPO / ".git").exists():
         return
     rel = f"notebooks/{name}"
-    tracked = subprocess.run([git, "ls-files", "--error-unmatch", rel], cwd=REPO, capture_output=True).returncode == 0
+    tracked = (
+        subprocess.run([git, "ls-files", "--error-unmatch", rel], cwd=REPO, capture_output=True, check=False).returncode
+        == 0
+    )
     if not tracked:
         return
-    blob = subprocess.run([git, "show", f"HEAD:{rel}"], cwd=REPO, capture_output=True)
+    blob = subprocess.run([git, "show", f"HEAD:{rel}"], cwd=REPO, capture_output=True, check=False)
     if blob.returncode != 0:  # tracked (staged) but not yet in HEAD
-        blob = subprocess.run([git, "show", f":{rel}"], cwd=REPO, capture_output=True)
+        blob = subprocess.run([git, "show", f":{rel}"], cwd=REPO, capture_output=True, check=False)
     assert blob.returncode == 0, blob.stderr.decode()
     committed = nbformat.reads(blob.stdout.decode("utf-8"), as_version=4)
     assert _unstripped(committed) == [], f"the version of {name} in git carries outputs"
@@ -116,10 +120,16 @@ def test_notebook_uses_only_the_public_api(name):
 
 
 def test_the_private_api_check_can_fail():
-    for src in ("from naraehon_fit._report import delta_e2000", "import naraehon_fit._cli", "nf._report.x",
-                "from naraehon_fit import _export", "`naraehon_fit._cli.main`",
-                "from naraehon_fit.outputs.report import delta_e2000", "import naraehon_fit.cli.main",
-                "nf.fit.core.prepare"):
+    for src in (
+        "from naraehon_fit._report import delta_e2000",
+        "import naraehon_fit._cli",
+        "nf._report.x",
+        "from naraehon_fit import _export",
+        "`naraehon_fit._cli.main`",
+        "from naraehon_fit.outputs.report import delta_e2000",
+        "import naraehon_fit.cli.main",
+        "nf.fit.core.prepare",
+    ):
         assert _PRIVATE.search(src), src
     for src in ("nf.__file__", "from naraehon_fit import synth", "nf.save_fit(result, OUT)", "naraehon_fit.library"):
         assert not _PRIVATE.search(src), src
@@ -152,12 +162,22 @@ def test_notebook_runs_from_a_clean_kernel(name, tmp_path, monkeypatch):
         monkeypatch.setenv("JAX_COMPILATION_CACHE_DIR", cache)
         monkeypatch.setenv("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
         monkeypatch.setenv("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "0")
-    before = subprocess.run(["git", "status", "--porcelain", "--untracked-files=all"], cwd=REPO,
-                            capture_output=True, text=True) if shutil.which("git") else None
+    before = (
+        subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=all"],
+            cwd=REPO,
+            capture_output=True,
+            check=False,
+            text=True,
+        )
+        if shutil.which("git")
+        else None
+    )
     nb = nbformat.read(NB_DIR / name, as_version=4)
     timeout = int(os.environ.get("NARAEHON_NOTEBOOK_TIMEOUT_S", "300"))
-    client = nbclient.NotebookClient(nb, timeout=timeout, kernel_name="python3",
-                                     resources={"metadata": {"path": str(work)}})
+    client = nbclient.NotebookClient(
+        nb, timeout=timeout, kernel_name="python3", resources={"metadata": {"path": str(work)}}
+    )
     try:
         client.execute()
     except nbclient.exceptions.CellExecutionError as e:
@@ -169,8 +189,13 @@ def test_notebook_runs_from_a_clean_kernel(name, tmp_path, monkeypatch):
     # nothing was written into the working folder or the repository; the outputs went to NARAEHON_NOTEBOOK_OUT
     assert list(work.iterdir()) == []
     if before is not None and before.returncode == 0:
-        after = subprocess.run(["git", "status", "--porcelain", "--untracked-files=all"], cwd=REPO,
-                               capture_output=True, text=True)
+        after = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=all"],
+            cwd=REPO,
+            capture_output=True,
+            check=False,
+            text=True,
+        )
         new = sorted(set(after.stdout.splitlines()) - set(before.stdout.splitlines()))
         new = [line for line in new if "notebooks/" in line or "/out/" in line or line.endswith("/out")]
         assert new == [], f"the notebook wrote into the repository: {new}"

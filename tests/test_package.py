@@ -374,7 +374,6 @@ def size_offenders(root: pathlib.Path) -> list[str]:
     return offenders
 
 
-@pytest.mark.xfail(strict=False, reason="other modules of the redesign still exceed the limits (see the report)")
 def test_modules_and_functions_are_short():
     assert size_offenders(PACKAGE_DIR) == []
 

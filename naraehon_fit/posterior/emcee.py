@@ -370,9 +370,22 @@ def run_emcee(
         worker.close()
         backend.close()
     reason, discard = _verdict(state, backend, cap, conv, lp, worker)
-    it = backend.iteration
     timings = {"setup_s": t1 - t0, "sampling_s": time.perf_counter() - t1, "tau_checks_s": worker.compute_s}
     timings["tau_checks_wait_s"] = worker.wait_s
+    extra = _statistics(backend, opts, discard, vectorize, start_info)
+    return _chain(backend, state, reason, timings, extra, resumed_from)
+
+
+def _chain(
+    backend: CheckpointBackend,
+    state: EmceeState,
+    reason: str,
+    timings: dict[str, float],
+    extra: dict[str, Any],
+    resumed_from: int,
+) -> Chain:
+    """The finished run as a :class:`~naraehon_fit.posterior.chain.Chain` (copies of the stored steps)."""
+    it = backend.iteration
     return Chain(
         sampler="emcee",
         samples=backend.chain[:it].copy(),
@@ -382,7 +395,7 @@ def run_emcee(
         reason=reason,
         tau_history=list(state.history),
         timings=timings,
-        extra=_statistics(backend, opts, discard, vectorize, start_info),
+        extra=extra,
         resumed_from=resumed_from,
     )
 

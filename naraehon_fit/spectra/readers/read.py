@@ -64,6 +64,7 @@ class ReadRequest:
     fit_range_nm: tuple[float, float] | None = None
 
 
+# long: the public signature (every reader option as a keyword) and its documentation; the body is a dozen lines
 def read_measurement(
     path: str | os.PathLike,
     format: Format | None = None,
