@@ -1,4 +1,4 @@
-"""The traced-program cache of the fit (``_program_cache``) and the stationarity test of a solver run.
+"""The traced-program cache of the fit (``naraehon_fit.startup.programs``) and the stationarity test of a solver run.
 
 Truth for the cache is the uncached fit, traced afresh in this process: a cached program must give the same
 numbers, also for new data of the same structure (the data are arguments of the program, never baked in).
