@@ -1,4 +1,5 @@
-"""The configuration file of a pigment fit: YAML (``yaml.safe_load``) validated by a pydantic schema.
+"""The configuration file of a pigment fit: YAML (:func:`naraehon_fit.yamlio.load_yaml`: ``yaml.safe_load``
+refusing duplicate keys and alias bombs) validated by a pydantic schema.
 
 Unknown keys are errors whose message gives the key path (``measurements[2].colum``) and the YAML line.
 Paths are relative to the config file: ``data_root`` to the config's folder, measurement files (and their
@@ -31,10 +32,18 @@ from naraehon_fit.spectra.counts import CountsNoise
 from naraehon_fit.spectra.measurement import Measurement
 from naraehon_fit.spectra.readers import FORMATS, read_measurement
 from naraehon_fit.strict import StrictModel
+from naraehon_fit.yamlio import key_path, load_yaml
 
 __all__ = ["ENV_DATA_ROOT", "Config", "GeometrySpec", "MeasurementEntry", "NoiseSpec", "load_config"]
 
 ENV_DATA_ROOT = "NARAEHON_DATA"
+
+
+def _no_nul(value: Any) -> Any:
+    """A name that becomes a path holds no NUL character (the operating system refuses one)."""
+    if isinstance(value, str) and "\x00" in value:
+        raise ValueError("a NUL character (\\0) cannot be part of a file name")
+    return value
 
 
 class GeometrySpec(StrictModel):
@@ -79,6 +88,11 @@ class _EntryFields(StrictModel):
     geometry: GeometrySpec | None = None
     sample: dict[str, Any] | None = None
 
+    @field_validator("file", "dark", "white", "white_reflectance")
+    @classmethod
+    def _paths(cls, v: Any) -> Any:
+        return _no_nul(v)
+
 
 class MeasurementDefaults(_EntryFields):
     """Keys shared by every measurement of the config."""
@@ -113,6 +127,11 @@ class Config(StrictModel):
     fit: FitOptions = FitOptions()
     posterior: PosteriorOptions = PosteriorOptions()
     output: str | None = None
+
+    @field_validator("pigment", "data_root", "output")
+    @classmethod
+    def _paths(cls, v: Any) -> Any:
+        return _no_nul(v)
 
     _path: pathlib.Path | None = PrivateAttr(None)
     _sha256: str | None = PrivateAttr(None)
@@ -164,7 +183,7 @@ class Config(StrictModel):
         return q if q.is_absolute() else self.data_root_dir / q
 
     def _where(self, *loc) -> dict:
-        key = _loc_str(loc)
+        key = key_path(loc)
         return {"file": str(self._path) if self._path else None, "line": self._lines.get(tuple(loc)), "key": key}
 
     def entry(self, i: int) -> dict[str, Any]:
@@ -261,16 +280,6 @@ class Config(StrictModel):
         return sample
 
 
-def _loc_str(loc) -> str:
-    s = ""
-    for part in loc:
-        if isinstance(part, int):
-            s += f"[{part}]"
-        else:
-            s += ("." if s else "") + str(part)
-    return s
-
-
 def _node_lines(node, prefix=()) -> dict:
     """Map key paths (tuples) of a composed YAML node tree to 1-based line numbers."""
     out = {prefix: node.start_mark.line + 1}
@@ -325,14 +334,7 @@ def _parse_yaml(raw: bytes, file: str) -> tuple[dict, dict]:
     text = raw.decode("utf-8-sig", errors="replace")
     if not text.strip():
         raise InputError("config file is empty", file=file)
-    try:
-        data = yaml.safe_load(text)
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
-    except yaml.YAMLError as e:
-        mark = getattr(e, "problem_mark", None)
-        raise InputError(
-            f"invalid YAML: {getattr(e, 'problem', None) or e}", file=file, line=None if mark is None else mark.line + 1
-        ) from None
+    data, node = load_yaml(text, file)
     if not isinstance(data, dict):
         raise InputError("a config must be a YAML mapping (key: value)", file=file)
     return data, (_node_lines(node) if node is not None else {})
@@ -354,7 +356,7 @@ def _validation_error(e: ValidationError, file: str, lines: dict) -> InputError:
     more = len(e.errors()) - 1
     if more:
         msg += f" (and {more} more problem{'s' if more > 1 else ''})"
-    return InputError(msg, file=file, line=line, key=_loc_str(loc))
+    return InputError(msg, file=file, line=line, key=key_path(loc))
 
 
 def _valid_keys(parent: tuple) -> list[str]:

@@ -1,11 +1,13 @@
-"""The forward model of the pigment layer, Eqs. (3)-(8) of the paper (MODEL.md): the public name of the optics
-functions of :mod:`naraehon_fit.physics`.
+"""The forward model of the pigment layer, Eqs. (3)-(8) of the paper (MODEL.md), and the adding-doubling solver
+(issue 15): the public name of the optics functions of :mod:`naraehon_fit.physics`.
 
 Angles are given as cosines here; coefficients in mm^-1, lengths in mm. Every function broadcasts, works
 under ``jit``, ``vmap`` and ``grad``, and keeps float32 inputs in float32.
 """
 
 from naraehon_fit.physics import (
+    AddingDoublingResult,
+    adding_doubling_reflectance,
     albedo_from_total,
     beckmann,
     diffuse_fresnel_reflectance,
@@ -23,6 +25,8 @@ from naraehon_fit.physics import (
 )
 
 __all__ = [
+    "AddingDoublingResult",
+    "adding_doubling_reflectance",
     "albedo_from_total",
     "beckmann",
     "diffuse_fresnel_reflectance",

@@ -13,7 +13,7 @@ from pydantic import Field, field_validator, model_validator
 from naraehon_fit.physics.grains import law_names
 from naraehon_fit.strict import StrictModel
 
-__all__ = ["Bounds", "FitOptions", "ModelOptions", "WavelengthGrid"]
+__all__ = ["MAX_GRID_POINTS", "Bounds", "FitOptions", "ModelOptions", "WavelengthGrid"]
 
 
 class Bounds(StrictModel):
@@ -114,6 +114,10 @@ class ModelOptions(StrictModel):
         return self
 
 
+#: the most wavelengths a fit grid may have (a typo in its step must not allocate the machine's memory).
+MAX_GRID_POINTS = 100_000
+
+
 class WavelengthGrid(StrictModel):
     """The fit grid, nm: start, stop (inclusive) and step."""
 
@@ -125,6 +129,9 @@ class WavelengthGrid(StrictModel):
     def _ordered(self):
         if not self.stop > self.start:
             raise ValueError(f"stop ({self.stop} nm) must be greater than start ({self.start} nm)")
+        n = (self.stop - self.start) / self.step + 1
+        if not n <= MAX_GRID_POINTS:
+            raise ValueError(f"the grid has {n:.3g} wavelengths; at most {MAX_GRID_POINTS} (a larger step?)")
         return self
 
 

@@ -11,7 +11,7 @@
     tables: [rho_dt_lut, profile, swatches]   # default: none (exr format: all)
     swatch_geometry: {incidence_deg: 45, view_deg: 0, azimuth_deg: 180}   # default: the fit's geometry
 
-Read with ``yaml.safe_load``; unknown keys are errors naming the file and key.
+Read with :func:`naraehon_fit.yamlio.load_yaml` (``yaml.safe_load``, refusing duplicate keys and alias bombs); unknown keys are errors naming the file and key.
 """
 
 from __future__ import annotations
@@ -21,12 +21,11 @@ import os
 from collections.abc import Callable
 from typing import Any, NoReturn
 
-import yaml
-
 from naraehon_fit.errors import InputError
 from naraehon_fit.outputs.library import COLOUR_MODES, GrainRequest
 from naraehon_fit.outputs.renderers import RENDERERS
 from naraehon_fit.physics.geometry import Geometry
+from naraehon_fit.yamlio import load_yaml
 
 __all__ = ["FORMATS", "TABLES", "Scene", "load_scene"]
 
@@ -61,15 +60,13 @@ def _line_of(text: str, key: str) -> int | None:
 
 def _read_yaml(path: str) -> tuple[str, dict[str, Any]]:
     try:
-        with open(path, encoding="utf-8") as fh:
+        with open(path, encoding="utf-8-sig") as fh:
             text = fh.read()
     except FileNotFoundError:
         raise InputError("scene file not found", file=path) from None
-    try:
-        raw = yaml.safe_load(text)
-    except yaml.YAMLError as e:
-        line = getattr(getattr(e, "problem_mark", None), "line", None)
-        raise InputError(f"not valid YAML ({e})", file=path, line=None if line is None else line + 1) from None
+    except UnicodeDecodeError as e:
+        raise InputError(f"not UTF-8 text ({e.reason} at byte {e.start})", file=path) from None
+    raw, _ = load_yaml(text, path)
     if raw is None:
         raw = {}
     if not isinstance(raw, dict):
@@ -89,19 +86,23 @@ def _geometry(geom: Any, bad: Bad) -> dict | None:
             bad(f"unknown key; valid keys are {', '.join(sorted(_GEOM))}", f"swatch_geometry.{k}")
     try:
         Geometry(**geom)
-    except (TypeError, ValueError) as e:
+    except (TypeError, ValueError, OverflowError) as e:  # OverflowError: an integer beyond a float
         bad(str(e), "swatch_geometry")
     return geom
 
 
 def _grain_requests(i: int, p: dict[str, Any], bad: Bad) -> tuple[GrainRequest, ...] | None:
     reqs = []
+    for key in ("grains", "grain_sizes_um"):
+        if not isinstance(p.get(key) or [], list):
+            bad(f"{key} is a list", f"pigments[{i}].{key}")
     for g in p.get("grains") or []:
         if not isinstance(g, int) or isinstance(g, bool):
             bad(f"grain {g!r}: grain numbers are integers", f"pigments[{i}].grains")
         reqs.append(GrainRequest(grain=g))
     for d in p.get("grain_sizes_um") or []:
-        if not isinstance(d, (int, float)) or isinstance(d, bool) or not d > 0:
+        number = isinstance(d, (int, float)) and not isinstance(d, bool)
+        if not number or not 0 < d < 1e300:  # NaN, infinite or beyond a float: refused
             bad(f"grain size {d!r}: valid range is (0, inf) µm", f"pigments[{i}].grain_sizes_um")
         reqs.append(GrainRequest(grain_size_um=float(d)))
     return tuple(reqs) if reqs else None

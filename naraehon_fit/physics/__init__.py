@@ -5,6 +5,10 @@ float32. Angles are cosines inside the optics functions and degrees in :class:`G
 lengths in mm, grain sizes in µm.
 """
 
+from naraehon_fit.physics.adding_doubling import (
+    AddingDoublingResult as AddingDoublingResult,
+    adding_doubling_reflectance as adding_doubling_reflectance,
+)
 from naraehon_fit.physics.dipole import (
     albedo_from_total as albedo_from_total,
     diffuse_fresnel_reflectance as diffuse_fresnel_reflectance,
@@ -34,8 +38,10 @@ from naraehon_fit.physics.rho_dt import rho_dt as rho_dt, rho_dt_hemispherical_a
 from naraehon_fit.physics.rho_dt_table import rho_dt_table as rho_dt_table, table_domain as rho_dt_table_domain
 
 __all__ = [
+    "AddingDoublingResult",
     "Geometry",
     "PigmentParameters",
+    "adding_doubling_reflectance",
     "albedo_from_total",
     "beckmann",
     "diffuse_fresnel_reflectance",

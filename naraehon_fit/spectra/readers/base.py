@@ -8,6 +8,7 @@ into a :class:`~naraehon_fit.Measurement`: units, order, range, reduction, check
 
 from __future__ import annotations
 
+import codecs
 import dataclasses
 import math
 import os
@@ -65,17 +66,32 @@ class MeasurementFormat:
     load: Callable[[str | os.PathLike], Measurement]
 
 
+#: the byte-order marks of the Unicode encodings a spreadsheet's "Unicode text" export uses (UTF-32 first: its
+#: little-endian mark begins with UTF-16's).
+_BOMS = (
+    (codecs.BOM_UTF32_LE, "utf-32"),
+    (codecs.BOM_UTF32_BE, "utf-32"),
+    (codecs.BOM_UTF16_LE, "utf-16"),
+    (codecs.BOM_UTF16_BE, "utf-16"),
+)
+
+
 def read_lines(path: str | os.PathLike) -> list[str]:
-    """The file's lines (UTF-8, with or without BOM, else Latin-1); missing, folder or empty: InputError."""
+    """The file's lines (UTF-8, with or without BOM, UTF-16 or UTF-32 with a BOM, else Latin-1); missing, folder or
+    empty: InputError."""
     p = pathlib.Path(path)
     if not p.exists():
         raise InputError("file not found", file=str(path))
     if p.is_dir():
         raise InputError("is a folder, not a file", file=str(path))
+    data = p.read_bytes()
+    bom = next((enc for mark, enc in _BOMS if data.startswith(mark)), None)
     try:
-        text = p.read_text(encoding="utf-8-sig")
-    except UnicodeDecodeError:
-        text = p.read_text(encoding="latin-1")
+        text = data.decode(bom or "utf-8-sig")
+    except UnicodeDecodeError as e:
+        if bom is not None:
+            raise InputError(f"not valid {bom} text after its byte-order mark ({e.reason})", file=str(path)) from None
+        text = data.decode("latin-1")
     if not text.strip():
         raise InputError("file is empty", file=str(path))
     return text.splitlines()

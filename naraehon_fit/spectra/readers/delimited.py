@@ -46,7 +46,7 @@ def read_table(
     head_line = raw[i]
     if delimiter is None:
         delimiter = "\t" if "\t" in head_line else (";" if head_line.count(";") > head_line.count(",") else ",")
-    names = [n.strip() for n in next(csv.reader([head_line], delimiter=delimiter))]
+    names = [n.strip() for n in _cells(head_line, delimiter, file, i + 1)]
     if len(names) < 2:
         raise InputError(
             f"header row {head_line!r} has fewer than two columns (delimiter {delimiter!r})", file=file, line=i + 1
@@ -57,7 +57,7 @@ def read_table(
         text = raw[j]
         if not text.strip() or text.lstrip().startswith("#"):
             continue
-        cells = next(csv.reader([text], delimiter=delimiter))
+        cells = _cells(text, delimiter, file, j + 1)
         if len(cells) < len(names):
             cells = cells + [""] * (len(names) - len(cells))
         w = number(cells[iw], file, j + 1, names[iw])
@@ -79,6 +79,14 @@ def read_table(
         lines=np.asarray(lines),
         column=names[iv],
     )
+
+
+def _cells(text: str, delimiter: str, file: str, line: int) -> list[str]:
+    """The cells of one row; a row the csv module cannot split (a cell over its 128 KiB limit) is an InputError."""
+    try:
+        return next(csv.reader([text], delimiter=delimiter))
+    except csv.Error as e:
+        raise InputError(f"unreadable row: {e}", file=file, line=line) from None
 
 
 def _comment_header(raw: list[str], file: str) -> tuple[dict[str, str], int]:

@@ -190,7 +190,7 @@ def _from_table(path: str | os.PathLike, fmt: TableFormat, request: ReadRequest)
 
 def _usable_rows(table: Table, wu: str, request: ReadRequest) -> Rows:
     """The table's rows in nm, strictly increasing, without empty cells outside the fit range (at least two)."""
-    wl = table.wavelength_nm * WAVELENGTH_FACTOR[wu]
+    wl = _in_nm(table, wu)
     rows = Rows(wl, table.values, table.std, table.lines)
     keep = increasing(table.file, wl, table.lines, request.wavelength_overlap, stacklevel=_STEP_STACKLEVEL + 1)
     rows = rows.take(keep)
@@ -199,6 +199,20 @@ def _usable_rows(table: Table, wu: str, request: ReadRequest) -> Rows:
     if rows.wavelength_nm.size < 2:
         raise InputError("fewer than two usable data rows", file=table.file)
     return rows
+
+
+def _in_nm(table: Table, wu: str) -> np.ndarray:
+    """The table's wavelengths converted from unit ``wu`` to nm; one that overflows is an InputError."""
+    with np.errstate(over="ignore"):
+        wl = table.wavelength_nm * WAVELENGTH_FACTOR[wu]
+    if not np.all(np.isfinite(wl)):
+        i = int(np.flatnonzero(~np.isfinite(wl))[0])
+        raise InputError(
+            f"wavelength {table.wavelength_nm[i]:g} {wu} is out of range in nm",
+            file=table.file,
+            line=int(table.lines[i]),
+        )
+    return wl
 
 
 # --- raw counts ---------------------------------------------------------------------------------------------
@@ -244,7 +258,7 @@ def _reduce_with_references(
 def _reference(ref: Table, wl: np.ndarray, wu: str, file: str, overlap: str) -> tuple[np.ndarray, np.ndarray]:
     """A dark or white reference's counts and file lines at the sample's wavelengths ``wl`` (nm), which it must
     share (same spectrometer)."""
-    ref_wl = ref.wavelength_nm * WAVELENGTH_FACTOR[wu]
+    ref_wl = _in_nm(ref, wu)
     k = increasing(ref.file, ref_wl, ref.lines, overlap, stacklevel=_STEP_STACKLEVEL + 2)
     ref_wl, ref_values, ref_lines = ref_wl[k], ref.values[k], ref.lines[k]
     idx = np.minimum(np.searchsorted(ref_wl, wl), ref_wl.size - 1)
