@@ -200,16 +200,20 @@ def test_finite_at_the_edges(dtype):
 
 
 def test_float32_close_to_float64():
-    """float32 within 5e-4 of float64 up to a = 0.99 (beyond, without absorption, rounding in the thin layers acts
-    as an absorption that doubling amplifies: see the docstring of adding_doubling_reflectance)."""
-    a = np.array([0.0, 0.5, 0.9, 0.99])[:, None]
+    """float32 within 2e-5 of float64 (measured: 6e-6), and within 1e-2 (measured: 5e-3) for the semi-infinite
+    slab without absorption, where rounding acts as an absorption that the conservative medium amplifies (see the
+    docstring of adding_doubling_reflectance)."""
+    a = np.array([0.0, 0.5, 0.9, 0.99, 0.999, 1.0])[:, None]
     b = np.array([0.01, 1.0, 10.0, math.inf])[None, :]
     for g, eta in [(0.0, 1.0), (0.9, 1.5)]:
         r64 = adr(a, b, g, eta)
         r32 = adr(a.astype(np.float32), b.astype(np.float32), np.float32(g), np.float32(eta))
         assert r32.r_total.dtype == np.float32
-        np.testing.assert_allclose(r32.r_total, r64.r_total, atol=5e-4)
-        np.testing.assert_allclose(r32.t_total, r64.t_total, atol=5e-4)
+        err = np.abs(np.asarray(r32.r_total, np.float64) - np.asarray(r64.r_total))
+        assert err[-1, -1] <= 1e-2
+        err[-1, -1] = 0.0
+        assert err.max() <= 2e-5
+        np.testing.assert_allclose(r32.t_total, r64.t_total, atol=2e-5)
 
 
 @pytest.mark.parametrize(

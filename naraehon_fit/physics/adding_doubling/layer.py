@@ -63,19 +63,18 @@ class Layer(NamedTuple):
     Attributes:
         r: diffuse reflection, (k, k).
         td: scattered transmission, (k, k).
-        t: unscattered transmission per node, (k,).
-        u: its complement 1 - t, kept apart so that a thin layer's budget of flux does not lose digits (k,).
+        log_t: the logarithm of the unscattered transmission per node, (k,): doubling doubles it exactly, so
+            that the unscattered transmission keeps its digits however often it is squared.
     """
 
     r: Float[Array, "k k"]
     td: Float[Array, "k k"]
-    t: Float[Array, " k"]
-    u: Float[Array, " k"]
+    log_t: Float[Array, " k"]
 
 
 def unscattered(layer: Layer) -> Float[Array, " k"]:
-    """The unscattered transmission, from whichever of t and 1 - u has more digits."""
-    return jnp.where(layer.t > 0.5, 1.0 - layer.u, layer.t)
+    """The unscattered transmission per node, exp(log_t)."""
+    return jnp.exp(layer.log_t)
 
 
 def diamond_start(
@@ -110,18 +109,18 @@ def diamond_start(
     g_inv = inv(g)
     r = 2.0 * e @ g_inv
     td = 2.0 * g_inv @ ((scat_plus + b @ e) / p0_diag[None, :])
-    t = (1.0 - half_d * inv_mu) / p0_diag
-    u = (d * inv_mu) / p0_diag
-    return Layer(r=r, td=td, t=t, u=u)
+    # The diamond rule's unscattered transmission (1 - x/2) / (1 + x/2), x = d / mu, as a logarithm.
+    log_t = jnp.log1p(-half_d * inv_mu) - jnp.log1p(half_d * inv_mu)
+    return Layer(r=r, td=td, log_t=log_t)
 
 
 def double(layer: Layer) -> Layer:
     """Two copies of ``layer`` on top of each other (module docstring), unscattered part kept apart:
     with Q = (I - R R)^-1 R R and T = diag(t) + Td,
 
-        R2 = R + T (R + Q R) T,   Td2 = diag(t) Td + Td diag(t) + Td Td + T Q T,   t2 = t^2,   u2 = u (2 - u).
+        R2 = R + T (R + Q R) T,   Td2 = diag(t) Td + Td diag(t) + Td Td + T Q T,   log t2 = 2 log t.
     """
-    r, td, _, u = layer
+    r, td, log_t = layer
     t = unscattered(layer)
     eye = jnp.eye(t.shape[0], dtype=t.dtype)
     rr = r @ r
@@ -129,7 +128,7 @@ def double(layer: Layer) -> Layer:
     full = td + jnp.diag(t)
     r2 = r + full @ (r + q @ r) @ full
     td2 = t[:, None] * td + td * t[None, :] + td @ td + full @ q @ full
-    return Layer(r=r2, td=td2, t=layer.t * layer.t, u=u * (2.0 - u))
+    return Layer(r=r2, td=td2, log_t=2.0 * log_t)
 
 
 def semi_infinite_tolerance(dtype: jnp.dtype) -> float:
@@ -173,9 +172,7 @@ def layer_operators(
     start = diamond_start(mu, w, albedo, h_plus, h_minus, d0)
     semi_infinite = ~jnp.isfinite(tau)
     tol = semi_infinite_tolerance(mu.dtype)
-    empty = Layer(
-        r=jnp.zeros_like(start.r), td=jnp.zeros_like(start.td), t=jnp.zeros_like(start.t), u=jnp.ones_like(start.u)
-    )
+    empty = Layer(r=jnp.zeros_like(start.r), td=jnp.zeros_like(start.td), log_t=jnp.full_like(start.log_t, -1.0))
 
     def step(layer: Layer, i: Array) -> tuple[Layer, None]:
         transmitted = jnp.max(jnp.sum(layer.td, axis=0) + unscattered(layer))

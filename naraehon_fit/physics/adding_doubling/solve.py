@@ -8,11 +8,17 @@ none). The stack is built from below by the adding relations (:mod:`.adding`): s
 layer (:mod:`.layer`), top surface (:mod:`.boundary`). The method is that of Prahl (1995), "The
 adding-doubling method", in Optical-Thermal Response of Laser-Irradiated Tissue (Welch, van Gemert, eds.),
 ch. 5, after van de Hulst (1980), Multiple Light Scattering, vol. 1.
+
+A semi-infinite slab is doubled until its transmission is below sqrt(eps) of the dtype. Accuracy with the default
+``n_quad`` (tests/physics/test_adding_doubling.py): within 4e-5 of iadpython (same delta-M order) over albedo
+0-0.999, optical thickness 0.01-inf, g -0.5-0.9, eta 1-2 at normal incidence, and within 1e-8 of Chandrasekhar's
+H function (semi-infinite, isotropic, eta = 1). float32 agrees with float64 to about 1e-5, except for a
+semi-infinite slab without absorption (albedo 1), whose reflectance comes out short of 1 by up to 5e-3: rounding
+acts there as an absorption, which a conservative medium amplifies (as its square root).
 """
 
 from __future__ import annotations
 
-import functools
 import math
 from typing import NamedTuple
 
@@ -148,8 +154,7 @@ def adding_doubling_reflectance(
         An :class:`AddingDoublingResult` (fractions of the incident flux, shape of the broadcast inputs):
         ``r_total`` and ``t_total`` for collimated incidence (specular and unscattered light included; with a
         substrate, ``t_total`` is the flux it absorbs), ``r_diffuse`` and ``t_diffuse`` for diffuse incidence.
-        A semi-infinite slab is doubled until its transmission is below sqrt(eps) of the dtype: without
-        absorption its reflectance is then short of 1 by about that much.
+        A semi-infinite slab transmits 0. Accuracy: see the module docstring.
 
     Raises:
         NotImplementedError: ``m`` is not None.
@@ -167,7 +172,6 @@ def adding_doubling_reflectance(
     return AddingDoublingResult(*(x.reshape(shape) for x in out))
 
 
-@functools.partial(jax.jit, static_argnames=("n_quad", "delta_m"))
 def _solve_batch(
     albedo: Float[Array, " b"],
     tau: Float[Array, " b"],
@@ -179,7 +183,7 @@ def _solve_batch(
     n_quad: int,
     delta_m: bool,
 ) -> tuple[Float[Array, " b"], Float[Array, " b"], Float[Array, " b"], Float[Array, " b"]]:
-    """:func:`_solve_one` over a batch (compiled once per batch size, dtype and static option)."""
+    """:func:`_solve_one` over a batch."""
 
     def one(a: Array, t: Array, gg: Array, e: Array, mu: Array, rs: Array) -> tuple[Array, Array, Array, Array]:
         return _solve_one(a, t, gg, e, mu, rs, n_quad, delta_m)
