@@ -159,14 +159,15 @@ class Measurement:
             raise InputError(str(e), file=file, key="geometry") from None
         prov = d.get("provenance")
         try:
+            wl, values, std = _spectrum_arrays(d)
             return cls(
-                wavelength_nm=np.asarray(d["wavelength_nm"], dtype=np.float64),
-                values=np.asarray(d["values"], dtype=np.float64),
-                std=None if d.get("std") is None else np.asarray(d["std"], dtype=np.float64),
+                wavelength_nm=wl,
+                values=values,
+                std=std,
                 geometry=geometry,
-                grain=d.get("grain"),
-                grain_size_um=d.get("grain_size_um"),
-                sample=dict(d.get("sample", {})),
+                grain=_grain_number(d.get("grain")),
+                grain_size_um=_grain_size(d.get("grain_size_um")),
+                sample=_sample(d.get("sample", {})),
                 provenance=None if prov is None else Provenance.from_dict(prov),
             )
         except (TypeError, ValueError) as e:
@@ -186,15 +187,83 @@ class Measurement:
             text, file = source, None
         else:
             file = str(source)
-            try:
-                text = pathlib.Path(source).read_text(encoding="utf-8")
-            except FileNotFoundError:
-                raise InputError("file not found", file=file) from None
+            text = _read_utf8(pathlib.Path(source))
         try:
             d = json.loads(text)
         except json.JSONDecodeError as e:
             raise InputError(f"invalid JSON: {e.msg} (column {e.colno})", file=file, line=e.lineno) from None
+        except RecursionError:
+            raise InputError("invalid JSON: nested too deeply", file=file) from None
         return cls.from_dict(d, file=file)
+
+
+def _read_utf8(path: pathlib.Path) -> str:
+    """The text of ``path`` (UTF-8); a missing, unreadable or non-UTF-8 file is an InputError naming it."""
+    try:
+        return path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError("file not found", file=str(path)) from None
+    except IsADirectoryError:
+        raise InputError("is a folder, not a file", file=str(path)) from None
+    except PermissionError:
+        raise InputError("permission denied", file=str(path)) from None
+    except UnicodeDecodeError as e:
+        raise InputError(f"not UTF-8 text (byte {e.start}): a JSON measurement is UTF-8", file=str(path)) from None
+
+
+def _float_array(d: Mapping[str, Any], key: str) -> np.ndarray:
+    """``d[key]`` as a 1-D array of finite floats (ValueError naming the key otherwise)."""
+    try:
+        a = np.asarray(d[key], dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        raise ValueError(f"{key}: must be a list of numbers") from None
+    if a.ndim != 1:
+        raise ValueError(f"{key}: must be a flat list of numbers, got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{key}: every entry must be a finite number (NaN and Infinity are not measurements)")
+    return a
+
+
+def _spectrum_arrays(d: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """(wavelengths nm, values, std or None) of a JSON measurement, with the promises of a Measurement checked:
+    at least two strictly increasing finite wavelengths, as many finite values, a finite non-negative std."""
+    wl = _float_array(d, "wavelength_nm")
+    values = _float_array(d, "values")
+    if wl.size < 2:
+        raise ValueError(f"wavelength_nm: a spectrum needs at least two wavelengths, got {wl.size}")
+    if not np.all(np.diff(wl) > 0):
+        raise ValueError("wavelength_nm: must be strictly increasing")
+    if values.shape != wl.shape:
+        raise ValueError(f"values: {values.size} entries for {wl.size} wavelengths")
+    std = None if d.get("std") is None else _float_array(d, "std")
+    if std is not None and (std.shape != wl.shape or np.any(std < 0)):
+        raise ValueError(f"std: must be {wl.size} non-negative numbers, one per wavelength")
+    return wl, values, std
+
+
+def _grain_number(value: Any) -> int | None:
+    """The grain number (a positive integer, MODEL.md Table 1) or None."""
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
+        raise ValueError(f"grain: must be a positive whole grain number or null, got {value!r}")
+    return value
+
+
+def _grain_size(value: Any) -> float | None:
+    """The grain size, µm (finite, > 0), or None."""
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int | float) or not (0 < float(value) < float("inf")):
+        raise ValueError(f"grain_size_um: must be a finite size > 0 um or null, got {value!r}")
+    return float(value)
+
+
+def _sample(value: Any) -> dict[str, Any]:
+    """The sample description: a JSON object."""
+    if not isinstance(value, Mapping):
+        raise ValueError(f"sample: must be an object of key: value pairs, got {type(value).__name__}")
+    return dict(value)
 
 
 JSON_FORMAT = "naraehon_fit.measurement"
