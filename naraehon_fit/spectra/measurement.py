@@ -262,7 +262,7 @@ def _grain_size(value: Any) -> float | None:
 def _sample(value: Any) -> dict[str, Any]:
     """The sample description: a JSON object."""
     if not isinstance(value, Mapping):
-        raise ValueError(f"sample: must be an object of key: value pairs, got {type(value).__name__}")
+        raise TypeError(f"sample: must be an object of key: value pairs, got {type(value).__name__}")
     return dict(value)
 
 
