@@ -16,7 +16,9 @@ from jaxtyping import Float
 
 from naraehon_fit.errors import InputError
 from naraehon_fit.physics.geometry import Geometry
+from naraehon_fit.physics.grains import law_names
 from naraehon_fit.physics.pigment import PigmentParameters, predict_spectrum
+from naraehon_fit.physics.transport import transport_names
 
 __all__ = ["FittedModel", "load_fit", "predict"]
 
@@ -42,6 +44,7 @@ class FittedModel:
     normalization: Literal["unit", "paper"]
     geometry: Geometry
     eta_cauchy: tuple[float, float] | None = None
+    transport: str = "dipole"
 
     @classmethod
     def from_fit_json(cls, doc: Mapping[str, Any], *, file: str | None = None) -> FittedModel:
@@ -54,15 +57,30 @@ class FittedModel:
 
         **Raises:** :class:`~naraehon_fit.InputError` if the fit did not converge or a needed key is missing.
         """
-        if not isinstance(doc, Mapping) or "model" not in doc or "parameters" not in doc:
+        if not isinstance(doc, Mapping) or not isinstance(doc.get("model"), Mapping) or "parameters" not in doc:
             raise InputError("not a fit-pigment fit.json (no 'model'/'parameters')", file=file)
-        if not doc.get("converged", False):
+        if doc.get("converged", False) is not True:
             raise InputError("this fit did not converge; it cannot be used to predict", file=file, key="converged")
+        try:
+            fitted = cls._from_doc(doc, file)
+        except (KeyError, IndexError, TypeError, ValueError, OverflowError) as e:
+            raise InputError(f"fit.json cannot be used to predict: {e}", file=file) from None
+        _check_domain(fitted, file)
+        return fitted
+
+    @classmethod
+    def _from_doc(cls, doc: Mapping[str, Any], file: str | None) -> FittedModel:
         model = doc["model"]
         cauchy = None
         if model.get("eta_model") == "cauchy":
             cauchy = (float(_value(doc, "eta_A", file)), float(_value(doc, "eta_B", file)))
-        geometry = _fit_geometry(doc, file)
+        normalization = str(model.get("beckmann_normalization", "unit"))
+        if normalization not in ("unit", "paper"):
+            raise InputError(
+                f"beckmann_normalization {normalization!r}: valid values are 'unit', 'paper'",
+                file=file,
+                key="model.beckmann_normalization",
+            )
         return cls(
             wavelength_nm=np.asarray(doc["wavelength_nm"], dtype=np.float64),
             sigma_a=np.asarray(_value(doc, "sigma_a", file), dtype=np.float64),
@@ -73,10 +91,11 @@ class FittedModel:
             k=_optional(doc, "k", 1.0, file),
             gamma=_optional(doc, "gamma", 0.0, file),
             d_ref_um=float(model["d_ref_um"]),
-            grain_law=str(model["grain_law"]),
-            normalization=cast(Literal["unit", "paper"], str(model.get("beckmann_normalization", "unit"))),
-            geometry=geometry,
+            grain_law=_law_name(model.get("grain_law"), file),
+            normalization=cast(Literal["unit", "paper"], normalization),
+            geometry=_fit_geometry(doc, file),
             eta_cauchy=cauchy,
+            transport=_transport_name(model.get("transport", "dipole"), file),
         )
 
     def parameters(self, wavelength_nm: np.ndarray | None = None) -> PigmentParameters:
@@ -126,11 +145,60 @@ class FittedModel:
             raise InputError(f"grain size {grain_size_um} µm: valid range is (0, inf)", key="grain_size_um")
         geom = self.geometry if geometry is None else geometry
         return np.asarray(
-            predict_spectrum(self.parameters(wavelength_nm), geom, d, self.grain_law, self.normalization, "auto")
+            predict_spectrum(
+                self.parameters(wavelength_nm), geom, d, self.grain_law, self.normalization, "auto", self.transport
+            )
         )
 
     def wavelengths(self, wavelength_nm=None) -> np.ndarray:
         return self.wavelength_nm if wavelength_nm is None else np.asarray(wavelength_nm, dtype=np.float64)
+
+
+def _law_name(name: Any, path: str | None) -> str:
+    """A registered grain law's name (InputError naming the valid ones otherwise)."""
+    names = law_names()
+    if name not in names:
+        raise InputError(
+            f"grain_law {name!r}: valid values are {', '.join(map(repr, names))}", file=path, key="model.grain_law"
+        )
+    return str(name)
+
+
+def _transport_name(name: Any, path: str | None) -> str:
+    """A registered transport's name (InputError naming the valid ones otherwise)."""
+    names = transport_names()
+    if name not in names:
+        raise InputError(
+            f"transport {name!r}: valid values are {', '.join(map(repr, names))}", file=path, key="model.transport"
+        )
+    return str(name)
+
+
+def _check_domain(f: FittedModel, path: str | None) -> None:
+    """The fitted values a prediction needs, each inside the model's domain (InputError naming the key)."""
+    wl = f.wavelength_nm
+    if wl.ndim != 1 or wl.size < 1 or not np.all(np.isfinite(wl) & (wl > 0)) or np.any(np.diff(wl) <= 0):
+        raise InputError("wavelength_nm must be increasing finite wavelengths > 0 nm", file=path, key="wavelength_nm")
+    for name in ("sigma_a", "sigma_s_prime"):
+        v = getattr(f, name)
+        if v.shape != wl.shape or not np.all(np.isfinite(v) & (v > 0)):
+            raise InputError(
+                f"{name} must be {wl.size} finite values > 0 mm^-1, one per wavelength",
+                file=path,
+                key=f"parameters.{name}.value",
+            )
+    eta = f.eta if f.eta_cauchy is None else np.asarray(f.eta_cauchy[0] + f.eta_cauchy[1] / (wl * 1e-3) ** 2)
+    if eta.shape not in ((), wl.shape) or not np.all(np.isfinite(eta) & (eta >= 1.0)):
+        raise InputError(
+            "eta must be finite and >= 1 (one value or one per wavelength)", file=path, key="parameters.eta"
+        )
+    scalars = {"m_ref": f.m_ref, "d_ref_um": f.d_ref_um}
+    for name, v in scalars.items():
+        if not (math.isfinite(v) and v > 0):
+            raise InputError(f"{name} = {v}: valid range is (0, inf)", file=path, key=name)
+    for name, v in {"beta": f.beta, "k": f.k, "gamma": f.gamma}.items():
+        if not math.isfinite(v):
+            raise InputError(f"{name} = {v}: must be finite", file=path, key=f"parameters.{name}.value")
 
 
 def _value(doc: Mapping[str, Any], name: str, path: str | None) -> Any:
