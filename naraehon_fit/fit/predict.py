@@ -4,7 +4,6 @@ from its ``fit.json``."""
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import os
 from collections.abc import Mapping
@@ -15,6 +14,7 @@ import numpy as np
 from jaxtyping import Float
 
 from naraehon_fit.errors import InputError
+from naraehon_fit.jsonio import read_json
 from naraehon_fit.physics.geometry import Geometry
 from naraehon_fit.physics.grains import law_names
 from naraehon_fit.physics.pigment import PigmentParameters, predict_spectrum
@@ -227,14 +227,7 @@ def load_fit(path: str | os.PathLike[str]) -> FittedModel:
     **Raises:** :class:`~naraehon_fit.InputError` for a missing file, invalid JSON or a fit that cannot predict.
     """
     path = os.fspath(path)
-    try:
-        with open(path, encoding="utf-8") as fh:
-            doc = json.load(fh)
-    except FileNotFoundError:
-        raise InputError("fit file not found", file=path) from None
-    except json.JSONDecodeError as e:
-        raise InputError(f"not valid JSON ({e.msg})", file=path, line=e.lineno) from None
-    return FittedModel.from_fit_json(doc, file=path)
+    return FittedModel.from_fit_json(read_json(path, "fit file"), file=path)
 
 
 def predict(

@@ -36,6 +36,7 @@ import pydantic
 from naraehon_fit.errors import InputError
 from naraehon_fit.files import sha256_bytes, sha256_file, write_bytes_atomic
 from naraehon_fit.fit import FittedModel
+from naraehon_fit.jsonio import parse_json, read_bytes
 from naraehon_fit.outputs.colour import delta_e2000
 
 __all__ = [
@@ -110,6 +111,7 @@ class ModelEntry(_Section):
     beckmann_normalization: Literal["unit", "paper"] = "unit"
     eta_model: Literal["scalar", "cauchy"] = "scalar"
     d_ref_um: float
+    transport: Literal["dipole", "adding_doubling"] = "dipole"
 
 
 class Provenance(_Section):
@@ -119,6 +121,31 @@ class Provenance(_Section):
     versions: dict[str, str] = {}
     created_utc: str | None = None
     synthetic: bool = False
+
+
+class CrossValidationFold(_Section):
+    """One left-out measurement of ``cross_validation``: its prediction by the fit of the other fractions."""
+
+    label: str | None = None
+    grain_size_um: float
+    delta_e2000: _Number = None
+    rms: _Number = None
+
+
+class CrossValidationEntry(_Section):
+    """``cross_validation`` (:meth:`naraehon_fit.fit.CrossValidation.to_json`): each fraction left out in turn."""
+
+    scheme: Literal["leave-one-out", "k-fold"]
+    folds: list[CrossValidationFold]
+    median_delta_e2000: _Number = None
+
+
+class ModelChoiceEntry(_Section):
+    """``model_choice`` (:meth:`naraehon_fit.fit.ModelChoice.to_json`): what the automatic choice chose, why."""
+
+    chosen: dict[str, Any]
+    rule: str
+    candidates: list[dict[str, Any]] = []
 
 
 class FitDocument(_Section):
@@ -135,6 +162,8 @@ class FitDocument(_Section):
     solver: dict[str, Any] = {}
     identifiability: dict[str, Any] = {}
     law_comparison: list[dict[str, Any]] | None = None
+    cross_validation: CrossValidationEntry | None = None
+    model_choice: ModelChoiceEntry | None = None
     posterior: dict[str, Any] | None = None
     timings: dict[str, Any] = {}
     provenance: Provenance = Provenance()
@@ -187,12 +216,7 @@ class FitFile:
 
 
 def _parse_json(data: bytes, path: str) -> dict[str, Any]:
-    try:
-        doc = json.loads(data.decode("utf-8"))
-    except json.JSONDecodeError as e:
-        raise InputError(f"not valid JSON ({e.msg})", file=path, line=e.lineno) from None
-    except UnicodeDecodeError:
-        raise InputError("not a UTF-8 text file", file=path) from None
+    doc = parse_json(data, path)
     if not isinstance(doc, dict) or "model" not in doc or "parameters" not in doc:
         raise InputError("not a fit-pigment fit.json (no 'model'/'parameters')", file=path)
     version = doc.get("fit_json_version", 1)
@@ -225,10 +249,7 @@ def read_fit(path: str | os.PathLike[str]) -> FitFile:
     **Raises:** :class:`~naraehon_fit.InputError` for a missing, unreadable, non-converged or malformed file.
     """
     path = os.fspath(path)
-    try:
-        data = pathlib.Path(path).read_bytes()
-    except FileNotFoundError:
-        raise InputError("fit file not found", file=path) from None
+    data = read_bytes(path, "fit file")
     return FitFile(path=path, sha256=sha256_bytes(data), raw=_parse_json(data, path))
 
 
@@ -394,6 +415,8 @@ def fit_document(
     posterior: Any = None,
     delta_e: np.ndarray | None = None,
     notes: Sequence[str] = (),
+    cross_validation: dict[str, Any] | None = None,
+    model_choice: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """The fit.json document of a converged fit, as JSON-safe values (NaN and infinities become null).
 
@@ -405,6 +428,7 @@ def fit_document(
         posterior: ``PosteriorResult.to_json()`` or None.
         delta_e: CIEDE2000 per measurement, if already computed.
         notes: free-text notes.
+        cross_validation: ``CrossValidation.to_json()`` or None; model_choice: ``ModelChoice.to_json()`` or None.
 
     **Returns:** the document (version :data:`FIT_JSON_VERSION`, described by :class:`FitDocument`).
     """
@@ -428,6 +452,8 @@ def fit_document(
         "solver": result.solver,
         "identifiability": _identifiability(result),
         "law_comparison": list(comparison) if comparison else None,
+        "cross_validation": cross_validation,
+        "model_choice": model_choice,
         "posterior": posterior,
         "timings": {**result.timings, **(timings or {})},
         "provenance": {

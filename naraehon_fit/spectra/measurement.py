@@ -5,7 +5,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-import pathlib
 from collections.abc import Mapping
 from typing import Any
 
@@ -13,6 +12,7 @@ import numpy as np
 
 from naraehon_fit.errors import InputError
 from naraehon_fit.files import write_text_atomic
+from naraehon_fit.jsonio import parse_json, read_bytes
 from naraehon_fit.physics.geometry import Geometry
 from naraehon_fit.startup.helper import run
 
@@ -187,28 +187,8 @@ class Measurement:
             text, file = source, None
         else:
             file = str(source)
-            text = _read_utf8(pathlib.Path(source))
-        try:
-            d = json.loads(text)
-        except json.JSONDecodeError as e:
-            raise InputError(f"invalid JSON: {e.msg} (column {e.colno})", file=file, line=e.lineno) from None
-        except RecursionError:
-            raise InputError("invalid JSON: nested too deeply", file=file) from None
-        return cls.from_dict(d, file=file)
-
-
-def _read_utf8(path: pathlib.Path) -> str:
-    """The text of ``path`` (UTF-8); a missing, unreadable or non-UTF-8 file is an InputError naming it."""
-    try:
-        return path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError("file not found", file=str(path)) from None
-    except IsADirectoryError:
-        raise InputError("is a folder, not a file", file=str(path)) from None
-    except PermissionError:
-        raise InputError("permission denied", file=str(path)) from None
-    except UnicodeDecodeError as e:
-        raise InputError(f"not UTF-8 text (byte {e.start}): a JSON measurement is UTF-8", file=str(path)) from None
+            text = read_bytes(source, "measurement file")
+        return cls.from_dict(parse_json(text, file), file=file)
 
 
 def _float_array(d: Mapping[str, Any], key: str) -> np.ndarray:

@@ -23,6 +23,7 @@ from pydantic import Field
 from pydantic.json_schema import SkipJsonSchema
 
 from naraehon_fit.errors import InputError
+from naraehon_fit.jsonio import read_json
 from naraehon_fit.physics.grains import grain_size_um, law_names
 
 __all__ = [
@@ -340,16 +341,6 @@ class Library:
         raise KeyError(f"pigment {pigment!r} has no grain {grain if grain is not None else grain_size_um}")
 
 
-def _read_json(path: str) -> Any:
-    try:
-        with open(path, encoding="utf-8") as fh:
-            return json.load(fh)
-    except FileNotFoundError:
-        raise InputError("library file not found", file=path) from None
-    except json.JSONDecodeError as e:
-        raise InputError(f"not valid JSON ({e.msg})", file=path, line=e.lineno) from None
-
-
 def load(path: str | os.PathLike[str]) -> Library:
     """Read and validate a library file written by ``fit-pigment export``.
 
@@ -357,7 +348,7 @@ def load(path: str | os.PathLike[str]) -> Library:
     that does not match the schema (naming the first bad key).
     """
     path = os.fspath(path)
-    doc = _read_json(path)
+    doc = read_json(path, "library file")
     if not isinstance(doc, dict) or doc.get("schema") != SCHEMA_ID:
         raise InputError(f"not a naraehon_fit library (key 'schema' must be {SCHEMA_ID!r})", file=path, key="schema")
     if doc.get("schema_version") != SCHEMA_VERSION:
