@@ -9,6 +9,9 @@ config's ``data_root``, the config's folder. ``output`` is relative to the confi
 
 A ``defaults:`` section holds any measurement key (format, dark, white, geometry, noise...) shared by all
 measurements; a key given in a measurement wins.
+
+The ``model:`` block is optional: a config without one (measurements, sizes, geometry) gets its model chosen
+by ``fit-pigment`` (:attr:`Config.model_given`, :func:`naraehon_fit.fit.choose_model`).
 """
 
 from __future__ import annotations
@@ -139,6 +142,12 @@ class Config(StrictModel):
     _lines: dict = PrivateAttr(default_factory=dict)
 
     # ---------------------------------------------------------------------------------------------------------
+    @property
+    def model_given(self) -> bool:
+        """Whether the config has a ``model:`` block; without one ``fit-pigment`` chooses the model itself
+        (:func:`naraehon_fit.fit.choose_model`: grain law and eta model by cross-validation)."""
+        return "model" in self.model_fields_set
+
     @property
     def path(self) -> pathlib.Path | None:
         """The config file (resolved), None for a config built in memory."""

@@ -6,6 +6,7 @@
     ├── InputError (ValueError)   bad input the user must fix: names the file, line and key (CLI exit status 2)
     └── FitFailed (RuntimeError)  the least-squares solver did not converge (CLI exit status 1)
     InputWarning (UserWarning)    input was usable after dropping something
+    FitWarning (UserWarning)      a fit's result needs attention (a parameter ended at a bound of its range)
 
 ``InputError`` stays a ``ValueError`` and ``FitFailed`` a ``RuntimeError``, so that code catching the built-in
 exceptions keeps working. A posterior that stops at its step cap before converging is not an exception: its
@@ -15,7 +16,7 @@ writing everything.
 
 from __future__ import annotations
 
-__all__ = ["FitFailed", "InputError", "InputWarning", "NaraehonError"]
+__all__ = ["FitFailed", "FitWarning", "InputError", "InputWarning", "NaraehonError"]
 
 
 class NaraehonError(Exception):
@@ -65,3 +66,8 @@ class FitFailed(NaraehonError, RuntimeError):
 
 class InputWarning(UserWarning):
     """Input was usable after dropping something (empty cells outside the fit range, overlapping bands)."""
+
+
+class FitWarning(NaraehonError, UserWarning):
+    """A fit's result needs attention: a parameter ended at a bound of its range where no physical limit lies
+    (the bound, not the data, decided its value; fit.json lists it under ``warnings``)."""

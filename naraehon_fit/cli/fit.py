@@ -22,9 +22,21 @@ from naraehon_fit.cli.messages import print_error
 from naraehon_fit.cli.summary import posterior_lines, summary_tables
 from naraehon_fit.config import Config, load_config
 from naraehon_fit.errors import FitFailed, InputError
-from naraehon_fit.fit import FitOptions, FitResult, compare_laws, fit_pigment
+from naraehon_fit.fit import (
+    CrossValidation,
+    FitOptions,
+    FitResult,
+    ModelChoice,
+    ModelOptions,
+    choose_model,
+    compare_laws,
+    compare_models,
+    cross_validate,
+    fit_pigment,
+)
 from naraehon_fit.outputs import delta_e2000
 from naraehon_fit.outputs.save import law_row, write_fit
+from naraehon_fit.physics.grains import grain_size_um
 from naraehon_fit.posterior import PosteriorResult, sample_posterior
 from naraehon_fit.spectra.measurement import Measurement
 from naraehon_fit.startup import helper
@@ -49,7 +61,16 @@ def _parser() -> argparse.ArgumentParser:
         action="store_true",
         help="continue the posterior chain stored in the output directory (posterior_chain.h5)",
     )
-    p.add_argument("--compare-laws", action="store_true", help="fit the paper, power and scattering laws too")
+    p.add_argument(
+        "--compare-laws",
+        action="store_true",
+        help="fit every grain law under each eta model (scalar, cauchy) too, ranked by cross-validated ΔE2000",
+    )
+    p.add_argument(
+        "--cross-validate",
+        action="store_true",
+        help="leave each grain fraction out in turn (k-fold beyond 8), predict it from the others (cv.png)",
+    )
     p.add_argument("--seed", type=int, help="seed of the extra starts (and of the sampler)")
     p.add_argument("--quiet", action="store_true", help="no progress and no summary table (errors are printed)")
     return p
@@ -68,6 +89,8 @@ class _Outcome(NamedTuple):
     comparison: list[dict[str, Any]] | None
     posterior: PosteriorResult | None
     written: list[Any]
+    cv: CrossValidation | None = None
+    choice: ModelChoice | None = None
 
 
 def main(argv: Sequence[str], *, t_start: float) -> int:
@@ -129,14 +152,18 @@ def _fit_and_write(
     def progress(msg: str) -> None:
         status.update(msg)
 
+    choice, model = _model_choice(inputs, progress, timings)
     t1 = time.perf_counter()
-    result = fit_pigment(inputs.measurements, cfg.model, fit_options, progress=progress)
+    result = fit_pigment(inputs.measurements, model, fit_options, progress=progress)
     timings["fit_s"] = time.perf_counter() - t1
     comparison = None
     if args.compare_laws:
-        status.update("comparing grain laws")
-        laws = compare_laws(inputs.measurements, cfg.model, fit_options, progress=progress)
-        comparison = [law_row(law, r) for law, r in laws]
+        comparison = _comparison(inputs, model, choice, progress, timings)
+    cv = None
+    if args.cross_validate:
+        t4 = time.perf_counter()
+        cv = cross_validate(inputs.measurements, model, fit_options, reference=result, progress=progress)
+        timings["cross_validation_s"] = time.perf_counter() - t4
     status.update("colour differences and plot")
     t2 = time.perf_counter()
     de = delta_e2000(result.wavelength_nm, result.model_spectra, result.problem.y)
@@ -151,6 +178,8 @@ def _fit_and_write(
         config_path=str(cfg.path) if cfg.path else None,
         config_sha256=cfg.sha256,
         delta_e=de,
+        cross_validation=cv,
+        model_choice=choice,
         timings={
             **timings,
             "compilation_cache": cache,
@@ -159,7 +188,43 @@ def _fit_and_write(
         },
     )
     timings["report_s"] = time.perf_counter() - t2
-    return _Outcome(result, de, comparison, post, written)
+    return _Outcome(result, de, comparison, post, written, cv, choice)
+
+
+def _model_choice(
+    inputs: _Inputs, progress: Callable[[str], None], timings: dict[str, Any]
+) -> tuple[ModelChoice | None, ModelOptions]:
+    """The config's model, or (without a ``model:`` block) the automatic choice and its model."""
+    if inputs.config.model_given:
+        return None, inputs.config.model
+    t0 = time.perf_counter()
+    progress("no model: block: choosing the grain law and eta model by cross-validation")
+    choice = choose_model(inputs.measurements, inputs.fit_options, progress=progress)
+    timings["model_choice_s"] = time.perf_counter() - t0
+    return choice, choice.model
+
+
+def _comparison(
+    inputs: _Inputs,
+    model: ModelOptions,
+    choice: ModelChoice | None,
+    progress: Callable[[str], None],
+    timings: dict[str, Any],
+) -> list[dict[str, Any]]:
+    """fit.json's ``law_comparison`` rows, best (lowest cross-validated ΔE2000) first: the automatic choice's
+    candidates where it ran (on its selection grid), else every law x eta model on the config's other options."""
+    if choice is not None:
+        return choice.to_json()["candidates"]
+    t0 = time.perf_counter()
+    progress("comparing grain laws and eta models")
+    if len({grain_size_um(m.grain, m.grain_size_um) for m in inputs.measurements}) >= 3:
+        scores = compare_models(inputs.measurements, model, inputs.fit_options, progress=progress)
+        rows = [s.to_json() for s in scores]
+    else:  # fewer than 3 fractions: nothing to leave out and predict; ranked by BIC alone
+        laws = compare_laws(inputs.measurements, model, inputs.fit_options, progress=progress)
+        rows = [law_row(law, r) for law, r in laws]
+    timings["compare_laws_s"] = time.perf_counter() - t0
+    return rows
 
 
 def _sample_posterior(
@@ -192,7 +257,7 @@ def _print_summary(out: Console, outcome: _Outcome, t_start: float) -> None:
     """The summary tables, the parameters at a bound, undetermined or poorly determined, the posterior's
     summary and the files written (nothing with ``--quiet``)."""
     result = outcome.result
-    for tbl in summary_tables(result, outcome.delta_e, outcome.comparison):
+    for tbl in summary_tables(result, outcome.delta_e, outcome.comparison, outcome.cv, outcome.choice):
         out.print(tbl)
     pinned = result.at_bounds()
     if pinned:

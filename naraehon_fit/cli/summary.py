@@ -10,18 +10,58 @@ from typing import Any
 import numpy as np
 from rich.table import Table
 
-from naraehon_fit.fit import FitResult
+from naraehon_fit.fit import CrossValidation, FitResult, ModelChoice
 
 __all__ = ["posterior_lines", "summary_tables"]
 
 
-def summary_tables(result: FitResult, delta_e: np.ndarray, comparison: Sequence[dict[str, Any]] | None) -> list[Table]:
+def summary_tables(
+    result: FitResult,
+    delta_e: np.ndarray,
+    comparison: Sequence[dict[str, Any]] | None,
+    cv: CrossValidation | None = None,
+    choice: ModelChoice | None = None,
+) -> list[Table]:
     """The fit per measurement (grain, size, rms, ΔE2000), the scalar parameters with their 1σ and, with
-    ``comparison`` (fit.json's ``law_comparison`` rows), the grain laws best first."""
+    ``comparison`` (fit.json's ``law_comparison`` rows), the models best first; with ``cv`` each left-out
+    prediction; with ``choice`` the automatic model choice's candidates."""
     tables = [_measurements_table(result, delta_e), _parameters_table(result)]
-    if comparison:
+    if choice is not None:
+        tables.append(_laws_table(choice.to_json()["candidates"], _choice_title(choice)))
+    if comparison and choice is None:
         tables.append(_laws_table(comparison))
+    if cv is not None:
+        tables.append(_cv_table(cv))
     return tables
+
+
+def _choice_title(choice: ModelChoice) -> str:
+    g = choice.selection_wavelength_nm
+    m = choice.model
+    return (
+        f"automatic model choice (no model: block): {m.grain_law}, eta {m.eta_model}, d_ref {m.d_ref_um:.3g} µm; "
+        f"candidates on a {g['step']:g} nm grid, best first ({choice.rule.split(';')[0]})"
+    )
+
+
+def _cv_table(cv: CrossValidation) -> Table:
+    t = Table(
+        title=f"cross-validation ({cv.scheme}, {cv.n_folds} folds, d_ref {cv.d_ref_um:g} µm): "
+        f"median left-out ΔE2000 {cv.median_delta_e2000:.3f}"
+    )
+    for col in ("left out", "fold", "size (µm)", "rms", "relative rms", "ΔE2000", "status"):
+        t.add_column(col, justify="left" if col in ("left out", "status") else "right")
+    for p in cv.predictions:
+        t.add_row(
+            pathlib.Path(p.label).name,
+            str(p.fold + 1),
+            f"{p.grain_size_um:g}",
+            "" if p.rms is None else f"{p.rms:.2e}",
+            "" if p.relative_rms is None else f"{p.relative_rms:.2%}",
+            "" if p.delta_e2000 is None else f"{p.delta_e2000:.3f}",
+            p.status[:60],
+        )
+    return t
 
 
 def _measurements_table(result: FitResult, delta_e: np.ndarray) -> Table:
@@ -60,18 +100,27 @@ def _parameters_table(result: FitResult) -> Table:
     return p
 
 
-def _laws_table(comparison: Sequence[dict[str, Any]]) -> Table:
-    c = Table(title="grain laws, best (lowest BIC) first")
-    for col in ("law", "converged", "cost", "BIC", "median ΔE2000", "max ΔE2000"):
+def _laws_table(comparison: Sequence[dict[str, Any]], title: str | None = None) -> Table:
+    by_cv = any("cv_median_delta_e2000" in row for row in comparison)
+    rank = "lowest left-out ΔE2000, BIC beside it" if by_cv else "lowest BIC"
+    c = Table(title=title or f"grain laws, best ({rank}) first")
+    cols = ("law", "eta", "converged", "left-out ΔE2000 (median)", "BIC", "cost", "fit ΔE2000 (median)", "max")
+    for col in cols:
         c.add_column(col)
+
+    def num(row: dict[str, Any], key: str, fmt: str) -> str:
+        return "" if row.get(key) is None else format(row[key], fmt)
+
     for row in comparison:
         c.add_row(
             row["law"],
+            str(row.get("eta_model", "")),
             str(row["converged"]),
-            "" if row.get("cost") is None else f"{row['cost']:.6g}",
-            "" if row.get("bic") is None else f"{row['bic']:.6g}",
-            "" if row.get("median_delta_e2000") is None else f"{row['median_delta_e2000']:.3f}",
-            "" if row.get("max_delta_e2000") is None else f"{row['max_delta_e2000']:.3f}",
+            num(row, "cv_median_delta_e2000", ".3f"),
+            num(row, "bic", ".6g"),
+            num(row, "cost", ".6g"),
+            num(row, "median_delta_e2000", ".3f"),
+            num(row, "max_delta_e2000", ".3f"),
         )
     return c
 

@@ -5,12 +5,16 @@
 * :mod:`.problem`: the data on the fit grid and the residuals; :mod:`.start`: the data-driven start;
 * :mod:`.solvers`: the registered least-squares solvers; :mod:`.solve`: the solve program;
 * :mod:`.uncertainty`: the covariance and what the data determine; :mod:`.result`: the typed results;
-* :mod:`.pipeline`: :func:`fit_pigment`; :mod:`.compare`: :func:`compare_laws`; :mod:`.predict`: a fit as a
-  forward model.
+* :mod:`.pipeline`: :func:`fit_pigment`; :mod:`.compare`: :func:`compare_laws`, :func:`compare_models`;
+  :mod:`.predict`: a fit as a forward model;
+* :mod:`.crossval`: :func:`cross_validate` (leave-one-out / k-fold); :mod:`.auto`: :func:`choose_model`, the
+  automatic model choice.
 """
 
 from naraehon_fit.errors import FitFailed
-from naraehon_fit.fit.compare import compare_laws
+from naraehon_fit.fit.auto import ModelChoice, choose_model
+from naraehon_fit.fit.compare import ModelScore, compare_laws, compare_models
+from naraehon_fit.fit.crossval import CrossValidation, FoldPrediction, cross_validate
 from naraehon_fit.fit.options import FitOptions, ModelOptions
 from naraehon_fit.fit.parametrisation import DESCRIPTIONS, ETA_B_BOUNDS, UNITS, Parametrisation
 from naraehon_fit.fit.pipeline import fit_pigment
@@ -23,17 +27,24 @@ __all__ = [
     "DESCRIPTIONS",
     "ETA_B_BOUNDS",
     "UNITS",
+    "CrossValidation",
     "FitFailed",
     "FitOptions",
     "FitProblem",
     "FitResult",
     "FittedModel",
+    "FoldPrediction",
+    "ModelChoice",
     "ModelOptions",
+    "ModelScore",
     "Parametrisation",
     "Quantity",
     "RunReport",
     "SolverReport",
+    "choose_model",
     "compare_laws",
+    "compare_models",
+    "cross_validate",
     "fit_grid",
     "fit_pigment",
     "load_fit",

@@ -11,9 +11,10 @@ from typing import Literal
 from pydantic import Field, field_validator, model_validator
 
 from naraehon_fit.physics.grains import law_names
+from naraehon_fit.physics.transport import transport_names
 from naraehon_fit.strict import StrictModel
 
-__all__ = ["MAX_GRID_POINTS", "Bounds", "FitOptions", "ModelOptions", "WavelengthGrid"]
+__all__ = ["MAX_GRID_POINTS", "Bounds", "FitOptions", "GlobalSearch", "ModelOptions", "WavelengthGrid"]
 
 
 class Bounds(StrictModel):
@@ -59,6 +60,10 @@ class ModelOptions(StrictModel):
             every angle is <= 75 deg and eta's bounds lie in [1, 3], else the quadrature), ``table`` or
             ``quadrature`` (the reference integral; slower to compile and to run). See
             :func:`naraehon_fit.optics.rho_dt`.
+        transport: the light transport below the boundary (:mod:`naraehon_fit.physics.transport`): ``dipole``
+            (default, the paper's Eq. 2 with the Jensen dipole; wide or finite spot) or ``adding_doubling``
+            (the radiative transfer of a semi-infinite layer, what a volumetric path tracer solves; wide
+            illumination only: a measurement with a finite spot is an error).
     """
 
     grain_law: str = Field(default="paper", json_schema_extra=lambda schema: schema.update(enum=list(law_names())))
@@ -79,6 +84,9 @@ class ModelOptions(StrictModel):
     scale_bounds: Bounds = Bounds(lo=0.2, hi=5.0)
     sigma_s_bounds_per_mm: Bounds = Bounds(lo=1e-2, hi=1e5)
     rho_dt: Literal["auto", "table", "quadrature"] = "auto"
+    transport: str = Field(
+        default="dipole", json_schema_extra=lambda schema: schema.update(enum=list(transport_names()))
+    )
 
     @field_validator("grain_law")
     @classmethod
@@ -86,6 +94,14 @@ class ModelOptions(StrictModel):
         if name not in law_names():
             valid = ", ".join(repr(n) for n in law_names())
             raise ValueError(f"grain law {name!r} is not known; valid values are {valid}")
+        return name
+
+    @field_validator("transport")
+    @classmethod
+    def _registered_transport(cls, name: str) -> str:
+        if name not in transport_names():
+            valid = ", ".join(repr(n) for n in transport_names())
+            raise ValueError(f"transport {name!r} is not known; valid values are {valid}")
         return name
 
     @model_validator(mode="after")
@@ -135,6 +151,35 @@ class WavelengthGrid(StrictModel):
         return self
 
 
+class GlobalSearch(StrictModel):
+    """The global search of the fit (``fit.global_search``; :mod:`naraehon_fit.fit.global_search`).
+
+    Attributes:
+        points: design points over the free scalars (eta, m_ref, beta, the law's exponent), each started from
+            the data and improved by a short solve; 0 turns the search off (the data-driven start and
+            ``multistart`` only).
+        keep: the design points of lowest cost after their short solves that start the full solve (<= ``points``).
+        steps: Levenberg--Marquardt iterations of each design point's short solve (a fixed loop, all points in one
+            vmapped program).
+        profile_steps: how many of those hold the scalars fixed and move the spectral blocks only (a profile, or
+            variable projection); the rest move every parameter. 0 by default: on the benchmark truths the
+            free short solve finds the global basin from more design points (BENCHMARKS.md, "global fit").
+    """
+
+    points: int = Field(default=64, ge=0, le=4096)
+    keep: int = Field(default=2, ge=1)
+    steps: int = Field(default=20, ge=1, le=1000)
+    profile_steps: int = Field(default=0, ge=0)
+
+    @model_validator(mode="after")
+    def _consistent(self):
+        if self.points and self.keep > self.points:
+            raise ValueError(f"keep ({self.keep}) must not exceed points ({self.points})")
+        if self.profile_steps > self.steps:
+            raise ValueError(f"profile_steps ({self.profile_steps}) must not exceed steps ({self.steps})")
+        return self
+
+
 class FitOptions(StrictModel):
     """How it is fitted (the ``fit:`` section).
 
@@ -159,8 +204,13 @@ class FitOptions(StrictModel):
             trust-region solvers' step-size test then never passes; the unlimited Gauss--Newton step there would
             be tens of units): the shipped gunjo fit's Dogleg run ends so, its sigma_s' running to the upper bound.
             0 disables it.
-        multistart: number of starts (1 = the data-driven start only; others perturb its length scale and
-            scalar parameters deterministically from ``seed``).
+        global_search: the global search over the shared scalars (default on: 64 Halton points over their
+            plausible box, each started from the data and improved by 20 Levenberg--Marquardt steps in one
+            vmapped program, the best 2 starting the full solve beside the data-driven start; ``{points: 0}``
+            turns it off). A fit is reported converged only if no point it
+            tried, profiled or solved, reached a lower cost (BENCHMARKS.md, "global fit").
+        multistart: number of starts perturbed from the data-driven one (1 = the data-driven start only; others
+            perturb its length scale and scalar parameters deterministically from ``seed``).
         seed: seed of the extra starts.
         weighting: ``std`` (residuals divided by the measurement std where given) or ``none``.
         start_sigma_s_per_mm: the start's sigma_s' (mm^-1); default 1 / d_ref (the grain size as mean free path).
@@ -174,6 +224,7 @@ class FitOptions(StrictModel):
     atol: float = Field(default=1e-10, gt=0)
     max_steps: int = Field(default=2000, ge=1)
     stationary_tol: float = Field(default=0.01, ge=0)
+    global_search: GlobalSearch = GlobalSearch()
     multistart: int = Field(default=1, ge=1)
     seed: int = 0
     weighting: Literal["std", "none"] = "std"

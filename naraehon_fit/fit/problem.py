@@ -22,6 +22,7 @@ from naraehon_fit.fit.parametrisation import ETA_B_BOUNDS, Parametrisation
 from naraehon_fit.physics.geometry import Geometry
 from naraehon_fit.physics.grains import get_law, grain_size_um
 from naraehon_fit.physics.pigment import predict_spectrum, resolve_rho_dt_method
+from naraehon_fit.physics.transport import get_transport
 from naraehon_fit.spectra.measurement import Measurement
 
 __all__ = ["FitProblem", "GeometryGroup", "fit_grid", "prepare"]
@@ -99,7 +100,7 @@ class FitProblem:
         for g in self.groups:
             d = jnp.asarray(g.d_um, theta.dtype)[:, None]
             pred = jnp.broadcast_to(
-                predict_spectrum(params, g.geometry, d, law, norm, self.rho_dt_method),
+                predict_spectrum(params, g.geometry, d, law, norm, self.rho_dt_method, self.param.model.transport),
                 (g.d_um.size, self.wavelength_nm.size),
             )
             if self.param.n_scales:
@@ -209,6 +210,13 @@ def _check_sizes(model: ModelOptions, d_um: np.ndarray) -> None:
         )
 
 
+def _check_transport(model: ModelOptions, measurements: Sequence[Measurement], labels: Sequence[str]) -> None:
+    """Every measurement's geometry must be one that ``model.transport`` models (adding-doubling: wide only)."""
+    transport = get_transport(model.transport)
+    for m, label in zip(measurements, labels, strict=True):
+        transport.check_geometry(m.geometry, key="geometry.spot_radius_mm (model.transport)", file=label)
+
+
 def _group_by_geometry(
     measurements: Sequence[Measurement], d_um: np.ndarray, n_scales: int
 ) -> tuple[GeometryGroup, ...]:
@@ -259,6 +267,7 @@ def prepare(measurements: Sequence[Measurement], model: ModelOptions, fit: FitOp
     n_scales = _scale_count(model, len(measurements))
     param = Parametrisation.build(wl, model, d_ref, n_scales)
     _check_sizes(model, d_um)
+    _check_transport(model, measurements, labels)
     groups = _group_by_geometry(measurements, d_um, n_scales)
     method = resolve_rho_dt_method(model.rho_dt, [g.geometry for g in groups], _eta_interval(model, wl))
     return FitProblem(param, tuple(measurements), wl, y, weight, weighted, d_um, groups, labels, method)

@@ -77,6 +77,7 @@ class RunReport:
         status: ``successful`` (optimistix converged), ``stationary`` (``max_steps`` at a stationary point) or
             ``failed``.
         message: the status in words (fit.json's ``status``).
+        origin: where the start came from (``data-driven``, ``offset i``, ``given i``, ``design point i``).
     """
 
     solver: str
@@ -86,6 +87,7 @@ class RunReport:
     predicted_decrease: float
     status: Literal["successful", "stationary", "failed"]
     message: str
+    origin: str = ""
 
     @property
     def converged(self) -> bool:
@@ -105,6 +107,7 @@ class RunReport:
             "cost": self.cost,
             "predicted_decrease": self.predicted_decrease,
             "status": self.message,
+            "origin": self.origin,
         }
 
 
@@ -217,6 +220,8 @@ class FitResult:
         report: the solver's report (:attr:`solver` is its fit.json form).
         timings: seconds per stage.
         theta_start: the data-driven start.
+        warnings: one line per parameter that ended at a bound where no physical limit lies (emitted as
+            :class:`naraehon_fit.errors.FitWarning` by :func:`~naraehon_fit.fit.pipeline.fit_pigment`).
     """
 
     problem: FitProblem
@@ -234,6 +239,7 @@ class FitResult:
     report: SolverReport
     timings: dict[str, float]
     theta_start: np.ndarray | None = None
+    warnings: tuple[str, ...] = ()
 
     @property
     def solver(self) -> dict[str, Any]:
@@ -326,4 +332,5 @@ class FitResult:
             grain_law=self.grain_law,
             normalization=self.problem.param.model.beckmann_normalization,
             geometry=self.problem.measurements[0].geometry,
+            transport=self.problem.param.model.transport,
         )

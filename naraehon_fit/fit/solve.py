@@ -19,6 +19,8 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
+from naraehon_fit.fit.global_search import global_starts
+from naraehon_fit.fit.jacobian import residual_function
 from naraehon_fit.fit.options import FitOptions
 from naraehon_fit.fit.problem import FitProblem
 from naraehon_fit.fit.solvers import MAX_STEPS_REACHED, SUCCESSFUL, RunOutput, selected_solvers
@@ -33,83 +35,6 @@ __all__ = [
     "residual_function",
     "solve",
 ]
-
-
-def residual_function(problem: FitProblem) -> tuple[Callable, Callable, Callable]:
-    """The residuals as a function with an explicit Jacobian in its JVP rule.
-
-    optimistix linearises the residual function at several places of its loop; with this rule each
-    linearisation is the structured Jacobian (computed once) times the tangent, which keeps both the compiled
-    program and the per-step cost to one Jacobian.
-
-    Arguments:
-        problem: the prepared problem.
-
-    Returns:
-        ``(residuals, plain, jacobian)``, each a function of ``(theta, y, w)``: the residuals with the JVP rule,
-        the same without it, and the Jacobian (n_data, n).
-    """
-
-    def plain(theta, y, w):
-        return problem.residuals(theta, y, w)
-
-    @jax.custom_jvp
-    def residuals(theta, y, w):
-        return plain(theta, y, w)
-
-    jacobian = _structured_jacobian(problem)
-
-    @residuals.defjvp
-    def _jvp(primals, tangents):
-        theta, y, w = primals
-        d_theta, d_y, d_w = tangents
-        jac = jacobian(theta, y, w)
-        r = plain(theta, y, w)
-        pred_minus_y = r / jnp.ravel(w)
-        return r, jac @ d_theta - jnp.ravel(d_y * w) + pred_minus_y * jnp.ravel(d_w)
-
-    return residuals, plain, jacobian
-
-
-def _structured_jacobian(problem: FitProblem) -> Callable:
-    """The Jacobian of the weighted residuals with their structure used: the spectrum at lambda depends on the
-    spectral values at lambda only, so their block is diagonal per wavelength (one JVP each for alpha' and
-    sigma_s'), and only the few scalar parameters get a dense column (jax.jacfwd)."""
-    param = problem.param
-    n_wl = problem.wavelength_nm.size
-    sa, st = param.slices["logit_albedo"], param.slices["log_sigma_s"]
-    assert sa.start == 0 and st.start == sa.stop, "theta layout: spectral blocks first"
-    rest = np.arange(st.stop, param.size)
-
-    def jacobian(theta, y, w):
-        spec = param.spectral_values(theta)
-        wflat = jnp.reshape(w, (-1, n_wl))
-
-        def pred_spec(a_wl, t_wl):
-            return problem.predict_all(theta, (a_wl, t_wl)) * wflat
-
-        ones = jnp.ones_like(spec[0])
-        zeros = jnp.zeros_like(spec[0])
-        _, da = jax.jvp(pred_spec, spec, (ones, zeros))
-        _, dt = jax.jvp(pred_spec, spec, (zeros, ones))
-        eye = jnp.eye(n_wl, dtype=theta.dtype)
-        ja = (da[:, :, None] * eye[None]).reshape(-1, n_wl)
-        jt = (dt[:, :, None] * eye[None]).reshape(-1, n_wl)
-        if param.basis is not None:
-            ja = ja @ jnp.asarray(param.basis, theta.dtype)
-        if param.basis_s is not None:
-            jt = jt @ jnp.asarray(param.basis_s, theta.dtype)
-        cols = [ja, jt]  # theta is laid out [logit_albedo, log_sigma_s, scalars..., scales...]
-        if rest.size:
-
-            def pred_rest(u):
-                th = theta.at[jnp.asarray(rest)].set(u)
-                return (problem.predict_all(th, spec) * wflat).ravel()
-
-            cols.append(jax.jacfwd(pred_rest)(theta[jnp.asarray(rest)]))
-        return jnp.concatenate(cols, axis=1)
-
-    return jacobian
 
 
 def gauss_newton_decrease(jac, r, rcond, max_step=1.0) -> Float[Array, ""]:
@@ -153,7 +78,7 @@ def program_parts(problem: FitProblem, fit: FitOptions) -> list[bytes | str]:
     data and weights are arguments of the program, not part of it."""
     param = problem.param
     parts: list[bytes | str] = [
-        "fit-solve-v2",
+        "fit-solve-v3",
         fit.model_dump_json(),
         param.model.model_dump_json(),
         repr(param.d_ref_um),
@@ -194,10 +119,31 @@ def _pick_best(runs: RunOutput, problem: FitProblem, fit: FitOptions):
     return best, decrease, stationary, ok
 
 
+def _run_all(solvers, fn, starts, y, w, fit: FitOptions) -> RunOutput:
+    """Every solver from every start, flattened solver-major. Several starts run one after the other
+    (``lax.map``: one compiled loop; each run takes only its own steps, where under ``vmap`` every run would
+    step until the slowest had finished)."""
+    per_solver = []
+    for solver in solvers:
+
+        def one(theta0, solver=solver):
+            return solver.run(fn, theta0, (y, w), fit)
+
+        if starts.shape[0] == 1:
+            per_solver.append(jax.tree_util.tree_map(lambda o: o[None], one(starts[0])))
+        else:
+            per_solver.append(jax.lax.map(one, starts))
+    return jax.tree_util.tree_map(lambda *o: jnp.concatenate(o, axis=0), *per_solver)
+
+
 def make_solve(problem: FitProblem, fit: FitOptions) -> Callable:
-    """One jitted program: (y, weight, start offsets) -> a dict of arrays: per run (solver-major over starts)
-    theta, status code, steps, cost, predicted decrease, stationary and success flags; for the best run: its
-    index, residuals, Jacobian, model spectra and the physical quantities with their Jacobian; and the start."""
+    """One jitted program: (y, weight, start offsets, extra starts) -> a dict of arrays: per run (solver-major
+    over starts) theta, status code, steps, cost, predicted decrease, stationary and success flags; for the best
+    run: its index, residuals, Jacobian, model spectra and the physical quantities with their Jacobian; the
+    data-driven start; and, with the global search on, every design point's profiled cost.
+
+    The starts, in order: the data-driven start plus each offset, the extra starts (thetas, (n_extra, n)), and
+    the ``fit.global_search.keep`` best profiled design points (:func:`global_starts`)."""
     solvers = selected_solvers(fit)
     residuals, _, _ = residual_function(problem)
     # A jit inside the program: optimistix traces the residuals (and their JVPs, batched for the Jacobian) many
@@ -214,20 +160,14 @@ def make_solve(problem: FitProblem, fit: FitOptions) -> Callable:
 
     # XLA's default options (other optimisation levels were measured slower overall: BENCHMARKS.md)
     @jax.jit
-    def program(y, w, offsets):
+    def program(y, w, offsets, extra):
         theta0 = start_theta(problem, fit, y)
-        starts = theta0[None, :] + offsets
-        per_solver = []
-        for solver in solvers:  # every solver from every start: (solver, start) flattened, solver-major
-
-            def one(theta0, y, w, solver=solver):
-                return solver.run(fn, theta0, (y, w), fit)
-
-            if offsets.shape[0] == 1:
-                per_solver.append(jax.tree_util.tree_map(lambda o: o[None], one(starts[0], y, w)))
-            else:
-                per_solver.append(jax.vmap(one, in_axes=(0, None, None))(starts, y, w))
-        runs = jax.tree_util.tree_map(lambda *o: jnp.concatenate(o, axis=0), *per_solver)
+        starts = jnp.concatenate([theta0[None, :] + offsets, extra], axis=0)
+        profile_costs = jnp.zeros((0,), y.dtype)
+        if fit.global_search.points:
+            kept, profile_costs, _ = global_starts(problem, fit, y, w)
+            starts = jnp.concatenate([starts, kept], axis=0)
+        runs = _run_all(solvers, fn, starts, y, w, fit)
         best, decrease, stationary, ok = _pick_best(runs, problem, fit)
         theta = runs.theta[best]
         r = runs.residuals[best]
@@ -246,6 +186,7 @@ def make_solve(problem: FitProblem, fit: FitOptions) -> Callable:
             "q": flat_q(theta),
             "jq": jax.jacfwd(flat_q)(theta),
             "pred": y + jnp.reshape(r, y.shape) / w,
+            "profile_costs": profile_costs,
         }
 
     return program
@@ -257,7 +198,8 @@ class SolveOutput(NamedTuple):
     Per run (solver-major over starts): ``thetas`` (n_runs, n), ``codes`` (status codes), ``steps``, ``costs``,
     ``decrease`` (predicted Gauss--Newton decrease), ``stationary``, ``succeeded``. For the best run ``best``:
     ``r`` (n_data,), ``jac`` (n_data, n), ``pred`` the model spectra (n_meas, n_wl), ``q`` the flattened physical
-    quantities and ``jq`` their Jacobian. ``theta0`` is the data-driven start; ``program_cache`` is ``hit``,
+    quantities and ``jq`` their Jacobian. ``theta0`` is the data-driven start; ``profile_costs`` the profiled
+    cost of every design point of the global search (empty when it is off); ``program_cache`` is ``hit``,
     ``stored`` or ``off`` (see :func:`naraehon_fit.startup.programs.call_cached`).
     """
 
@@ -275,21 +217,27 @@ class SolveOutput(NamedTuple):
     q: np.ndarray
     jq: np.ndarray
     pred: np.ndarray
+    profile_costs: np.ndarray
     program_cache: str
 
 
-def solve(problem: FitProblem, fit: FitOptions, offsets: np.ndarray) -> SolveOutput:
-    """Run the solve program of ``problem`` (through the program cache) from the start plus each offset.
+def solve(problem: FitProblem, fit: FitOptions, offsets: np.ndarray, starts: np.ndarray | None = None) -> SolveOutput:
+    """Run the solve program of ``problem`` (through the program cache) from the start plus each offset, from
+    each of ``starts`` and from the global search's best design points.
 
     Arguments:
         problem: the prepared problem; fit: the fit options.
-        offsets: the start offsets in theta, (n_starts, n) (see :func:`naraehon_fit.fit.start.start_offsets`).
+        offsets: the start offsets in theta, (n_offsets, n) (see :func:`naraehon_fit.fit.start.start_offsets`).
+        starts: further starts, thetas (n_extra, n), or None.
 
     Returns:
-        The program's outputs as NumPy arrays.
+        The program's outputs as NumPy arrays (runs in the order of :func:`make_solve`).
     """
     dtype = jnp.result_type(float)
-    args = (jnp.asarray(problem.y, dtype), jnp.asarray(problem.weight, dtype), jnp.asarray(offsets, dtype))
+    extra = np.zeros((0, problem.param.size)) if starts is None else np.asarray(starts, dtype=np.float64)
+    if extra.ndim != 2 or extra.shape[1] != problem.param.size:
+        raise ValueError(f"starts must have shape (n, {problem.param.size}), got {extra.shape}")
+    args = tuple(jnp.asarray(a, dtype) for a in (problem.y, problem.weight, offsets, extra))
     cache_info: dict[str, str] = {}
     out = call_cached(lambda: make_solve(problem, fit), program_parts(problem, fit), *args, stats=cache_info)
     out = {k: np.asarray(v) for k, v in jax.block_until_ready(out).items()}

@@ -25,7 +25,7 @@ from naraehon_fit.physics.dipole import albedo_from_total, dipole_total
 from naraehon_fit.physics.grains import GrainLaw
 from naraehon_fit.physics.reflectance import reflectance_components
 
-__all__ = ["start_offsets", "start_theta"]
+__all__ = ["spectral_start", "start_offsets", "start_theta"]
 
 
 def _start_scalars(m: ModelOptions, fit: FitOptions) -> tuple[float, float, float]:
@@ -37,7 +37,14 @@ def _start_scalars(m: ModelOptions, fit: FitOptions) -> tuple[float, float, floa
     return eta0, m0, beta0
 
 
-def _diffuse_levels(problem: FitProblem, y, eta0: float, m0: float, beta0: float) -> Float[Array, "n_meas n_wl"]:
+def _start_sigma_s(problem: FitProblem, fit: FitOptions) -> float:
+    """The start's sigma_s' (mm^-1): ``fit.start_sigma_s_per_mm`` or 1/d_ref, 1 % inside its bounds."""
+    sb = problem.param.model.sigma_s_bounds_per_mm
+    st = fit.start_sigma_s_per_mm or 1.0 / (problem.param.d_ref_um * 1e-3)
+    return float(np.clip(st, sb.lo * 1.01, sb.hi / 1.01))
+
+
+def _diffuse_levels(problem: FitProblem, y, eta0, m0, beta0) -> Float[Array, "n_meas n_wl"]:
     """Each grain's diffuse level: (data - specular part) / boundary transmittances, under wide illumination."""
     param = problem.param
     m = param.model
@@ -75,6 +82,11 @@ def _albedo_logits(law: GrainLaw, m: ModelOptions, est, x: np.ndarray, eta_j, dt
     """(logit alpha'(lambda) at d_ref, the law's exponent) from the diffuse levels ``est`` of the grains."""
     xc = x - x.mean()
     sxx = float(xc @ xc)
+    # A law that inverts its own size relation (e.g. hapke) gives alpha'(d_ref) from every grain's albedo (sizes
+    # passed relative to d_ref: d/d_ref = exp(-x)).
+    ref = law.reference_albedo(albedo_from_total(jnp.clip(est, 1e-4, 0.95), eta_j), np.exp(-x), 1.0, eta_j)
+    if ref is not None:
+        return logit(jnp.clip(ref, 1e-9, 1 - 1e-9)), _exponent(law, m, None, xc, 0.0, dt)
     if law.acts_on == "scattering":
         # sigma_s'(d) = sigma_s'_ref (d_ref/d)^gamma at fixed sigma_a: the odds alpha'/(1 - alpha') of each grain
         # are the reference odds times (d_ref/d)^gamma, a straight line in log(d_ref/d): pooled slope = gamma.
@@ -88,6 +100,37 @@ def _albedo_logits(law: GrainLaw, m: ModelOptions, est, x: np.ndarray, eta_j, dt
     level = jnp.mean(est * jnp.exp(-exponent * jnp.asarray(x, dt))[:, None], axis=0)
     alb = albedo_from_total(jnp.clip(level, 1e-4, 0.95), eta_j)
     return logit(jnp.clip(alb, 1e-9, 1 - 1e-9)), exponent
+
+
+def spectral_start(
+    problem: FitProblem, fit: FitOptions, y: Float[Array, "n_meas n_wl"], eta, m_ref, beta
+) -> tuple[Array, Array, Array]:
+    """The spectral blocks of the data-driven start for given scalars (traced: the scalars may be tracers).
+
+    Arguments:
+        problem: the prepared problem.
+        fit: the fit options (the start's sigma_s').
+        y: the data on the fit grid, (n_meas, n_wl).
+        eta: the refractive index (the Cauchy A for ``eta_model: cauchy``); m_ref, beta: the roughness law's
+            parameters.
+
+    Returns:
+        (logit alpha' coefficients, unconstrained log sigma_s' coefficients, the grain law's exponent read off
+        the data), the coefficients in the bases of the parametrisation.
+    """
+    param = problem.param
+    m = param.model
+    dt = y.dtype
+    est = _diffuse_levels(problem, y, eta, m_ref, beta)
+    x = np.log(param.d_ref_um / problem.d_um)  # log(d_ref/d) per measurement
+    a, exponent = _albedo_logits(param.law, m, est, x, jnp.asarray(eta, dt), dt)
+    sb = m.sigma_s_bounds_per_mm
+    t = float(log_unbounded(_start_sigma_s(problem, fit), sb.lo, sb.hi)) * jnp.ones_like(a)
+    if param.basis is not None:
+        a = jnp.asarray(np.linalg.pinv(param.basis), dt) @ a
+    if param.basis_s is not None:
+        t = jnp.asarray(np.linalg.pinv(param.basis_s), dt) @ t
+    return a, t, exponent
 
 
 def start_theta(problem: FitProblem, fit: FitOptions, y: Float[Array, "n_meas n_wl"]) -> Float[Array, " n"]:
@@ -106,17 +149,8 @@ def start_theta(problem: FitProblem, fit: FitOptions, y: Float[Array, "n_meas n_
     law = param.law
     dt = y.dtype
     eta0, m0, beta0 = _start_scalars(m, fit)
-    est = _diffuse_levels(problem, y, eta0, m0, beta0)
-    x = np.log(param.d_ref_um / problem.d_um)  # log(d_ref/d) per measurement
-    a, exponent = _albedo_logits(law, m, est, x, jnp.asarray(eta0, dt), dt)
-    sb = m.sigma_s_bounds_per_mm
-    st = fit.start_sigma_s_per_mm or 1.0 / (param.d_ref_um * 1e-3)
-    st = float(np.clip(st, sb.lo * 1.01, sb.hi / 1.01))
-    t = float(log_unbounded(st, sb.lo, sb.hi)) * jnp.ones_like(a)
-    if param.basis is not None:
-        a = jnp.asarray(np.linalg.pinv(param.basis), dt) @ a
-    if param.basis_s is not None:
-        t = jnp.asarray(np.linalg.pinv(param.basis_s), dt) @ t
+    a, t, exponent = spectral_start(problem, fit, y, eta0, m0, beta0)
+    st = _start_sigma_s(problem, fit)
     scalars = {"eta": eta0, "eta_A": eta0, "eta_B": 0.01, "m_ref": m0, "beta": beta0, **NEUTRAL_EXPONENTS}
     np_theta = param.theta_from_physical(np.full(param.wavelength_nm.shape, 0.5), st, scalars, np.ones(param.n_scales))
     theta = jnp.asarray(np_theta, dt)

@@ -9,6 +9,7 @@ is computed: its pigments and grains, one colour mode, the tables it names.
 from __future__ import annotations
 
 import dataclasses
+import logging
 import os
 from collections.abc import Callable, Sequence
 
@@ -17,10 +18,15 @@ from naraehon_fit.outputs import exr
 from naraehon_fit.outputs.fitfile import FitFile, read_fit
 from naraehon_fit.outputs.library import LibraryDocument, build_document, write_library
 from naraehon_fit.outputs.renderers import RENDERERS, material_id
+from naraehon_fit.outputs.renderers.common import transport_warnings
 from naraehon_fit.outputs.scene import FORMATS, TABLES, Scene
 from naraehon_fit.physics.geometry import Geometry
 
 __all__ = ["export"]
+
+#: where the export's warnings go (a fit made with the dipole, exported to a path tracer); the command line
+#: prints them on stderr (logging's last-resort handler, or the application's own)
+LOGGER = logging.getLogger(__name__)
 
 #: the library's colour mode of the formats that are not renderers, when neither scene nor caller names one
 _DEFAULT_COLOUR = {"json": "both", "exr": "rgb"}
@@ -77,6 +83,8 @@ def _renderer_tasks(plan: _Plan, doc: LibraryDocument) -> list[Task]:
     if renderer is None:
         return []
     mode = renderer.file_colour(plan.colour)
+    for line in transport_warnings(doc, mode):
+        LOGGER.warning("%s export: %s", renderer.name, line)
     return [(renderer.title, lambda: renderer.write(doc, plan.out_dir, mode))]
 
 
@@ -159,6 +167,7 @@ def export(
     scene: Scene | None = None,
     colour: str | None = None,
     progress: Callable[[str, int, int], None] | None = None,
+    remap: bool = False,
 ) -> list[str]:
     """Export fits to the library and a format's files (:func:`naraehon_fit.export` is the public form).
 
@@ -172,6 +181,10 @@ def export(
         progress: ``progress(message, done, total)``, called before each step (one per pigment computed, one
             per file written); ``total`` is first the number of pigments plus the files known before the library
             exists, and grows to the exact count once it does.
+        remap: for a fit made with the dipole, re-fit the render medium's albedo per wavelength so that
+            adding-doubling, the transport a path tracer solves, reproduces the fit's subsurface level (sigma_t'
+            kept); without it such a fit's volumetric parameters are the dipole's, and each renderer file and
+            a logged warning (:data:`LOGGER`) say by how much a path tracer will differ.
 
     **Returns:** the files written.
     """
@@ -180,7 +193,7 @@ def export(
     fits = _read_fits(fit_paths, scene)
     n_pigments = len(fits) if scene.pigments is None else sum(1 for f in fits if f.pigment_name in scene.pigments)
     steps = _Steps(progress, n_pigments + 1 + (plan.fmt in RENDERERS))
-    doc = build_document(fits, grains=scene.pigments, colour=plan.colour, progress=steps.say)
+    doc = build_document(fits, grains=scene.pigments, colour=plan.colour, progress=steps.say, remap=remap)
     if plan.fmt != "json" and os.path.exists(plan.out_dir) and not os.path.isdir(plan.out_dir):
         raise InputError(f"--out must be a folder for --format {plan.fmt}", key="--out", file=plan.out_dir)
     tasks = _tasks(plan, doc, scene)

@@ -1,4 +1,5 @@
-"""``fit.png``: data (points) and model (lines) per grain, residuals below, an optional posterior band.
+"""``fit.png``: data (points) and model (lines) per grain, residuals below, an optional posterior band; ``cv.png``:
+each left-out spectrum against its cross-validated prediction.
 
 :func:`render_png` runs in the fit-pigment helper process when there is one (:mod:`naraehon_fit.startup.helper`):
 this module must not import JAX, and it takes plain numpy arrays and strings (:func:`plot_inputs`). matplotlib is
@@ -13,7 +14,7 @@ import numpy as np
 
 from naraehon_fit.startup.helper import submit
 
-__all__ = ["plot_inputs", "render_png", "submit_plot"]
+__all__ = ["cv_plot_inputs", "plot_inputs", "render_cv_png", "render_png", "submit_cv_plot", "submit_plot"]
 
 
 def _f64(v) -> np.ndarray:
@@ -87,3 +88,63 @@ def render_png(wavelength_nm, d_um, data, model, labels, title, band=None) -> by
 def submit_plot(result: Any, delta_e: np.ndarray, band: dict | None = None):
     """Start rendering fit.png (in the fit-pigment helper process when there is one); ``.result()`` is the PNG."""
     return submit(render_png, **plot_inputs(result, delta_e, band))
+
+
+def cv_plot_inputs(cv: Any) -> dict[str, Any]:
+    """What :func:`render_cv_png` draws, from a :class:`~naraehon_fit.fit.CrossValidation` (plain arrays and
+    strings; a failed fold's prediction is NaN)."""
+    preds = cv.predictions
+    nan = np.full(cv.wavelength_nm.shape, np.nan)
+    labels = [
+        f"{p.grain_size_um:g} µm  "
+        + ("fold failed" if p.delta_e2000 is None else f"ΔE={p.delta_e2000:.2f}  rms={p.relative_rms:.1%}")
+        for p in preds
+    ]
+    med = cv.median_delta_e2000
+    return {
+        "wavelength_nm": _f64(cv.wavelength_nm),
+        "d_um": _f64([p.grain_size_um for p in preds]),
+        "data": _f64([p.data for p in preds]),
+        "prediction": _f64([nan if p.prediction is None else p.prediction for p in preds]),
+        "labels": labels,
+        "title": f"cross-validation ({cv.scheme}, {cv.n_folds} folds), law {cv.grain_law}, eta {cv.eta_model}: "
+        f"median left-out ΔE2000 {med:.2f}",
+    }
+
+
+def render_cv_png(wavelength_nm, d_um, data, prediction, labels, title) -> bytes:
+    """cv.png from :func:`cv_plot_inputs`: each left-out measurement (points) against its prediction by the fit
+    of the other fractions (lines), finest first, data - prediction below.
+
+    **Returns:** the PNG file's bytes.
+    """
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    from matplotlib import cm
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(8.0, 6.5), dpi=100)
+    ax, axr = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [3, 1.2]})
+    colours = cm.viridis(np.linspace(0.0, 0.9, len(labels)))  # type: ignore[attr-defined]
+    for c, i in zip(colours, np.argsort(d_um)):
+        ax.plot(wavelength_nm, data[i], "o", ms=3, color=c)
+        ax.plot(wavelength_nm, prediction[i], "--", lw=1.2, color=c, label=labels[i])
+        axr.plot(wavelength_nm, data[i] - prediction[i], "-", lw=1.0, color=c)
+    ax.set_ylabel("reflectance factor (points: data, dashed: left-out prediction)")
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=7, ncol=2, frameon=False)
+    axr.axhline(0.0, color="k", lw=0.6)
+    axr.set_ylabel("data − prediction")
+    axr.set_xlabel("wavelength (nm)")
+    fig.subplots_adjust(left=0.085, right=0.985, top=0.955, bottom=0.075, hspace=0.06)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    return buf.getvalue()
+
+
+def submit_cv_plot(cv: Any):
+    """Start rendering cv.png (in the fit-pigment helper process when there is one); ``.result()`` is the PNG."""
+    return submit(render_cv_png, **cv_plot_inputs(cv))

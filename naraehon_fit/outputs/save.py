@@ -18,11 +18,11 @@ import numpy as np
 from jaxtyping import Float
 
 from naraehon_fit.errors import InputError
-from naraehon_fit.files import sha256_file
+from naraehon_fit.files import sha256_file, write_bytes_atomic
 from naraehon_fit.fit import FitResult
 from naraehon_fit.outputs.colour import delta_e2000
 from naraehon_fit.outputs.fitfile import fit_document, write_outputs
-from naraehon_fit.outputs.plots import submit_plot
+from naraehon_fit.outputs.plots import submit_cv_plot, submit_plot
 from naraehon_fit.posterior import write_corner
 
 __all__ = ["export", "law_row", "save_fit", "write_fit"]
@@ -78,9 +78,11 @@ def write_fit(
     timings: dict[str, Any] | None = None,
     plot: bool = True,
     corner: bool = True,
+    cross_validation: Any = None,
+    model_choice: Any = None,
 ) -> list[pathlib.Path]:
-    """:func:`save_fit`, returning every file written (``fit.png``, ``fit.json``, ``corner.png``, in that
-    order; the command line prints this list)."""
+    """:func:`save_fit`, returning every file written (``fit.png``, ``fit.json``, ``corner.png``, ``cv.png``, in
+    that order; the command line prints this list)."""
 
     if not isinstance(result, FitResult):
         raise TypeError(f"result must be a FitResult (from fit_pigment or compare_laws), got {type(result).__name__}")
@@ -103,6 +105,7 @@ def write_fit(
     png_job = None
     if plot:  # rendered meanwhile in the fit-pigment helper process, when there is one
         png_job = submit_plot(result, delta_e, band=None if posterior is None else posterior.predictive)
+    cv_job = None if cross_validation is None or not plot else submit_cv_plot(cross_validation)
     doc = fit_document(
         result,
         config_path=None if config_path is None else str(config_path),
@@ -112,11 +115,16 @@ def write_fit(
         delta_e=delta_e,
         notes=notes,
         timings=timings,
+        cross_validation=None if cross_validation is None else cross_validation.to_json(),
+        model_choice=None if model_choice is None else model_choice.to_json(),
     )
     png = None if png_job is None else png_job.result()
+    cv_png = None if cv_job is None else cv_job.result()
     written = write_outputs(out, doc, png)
     if posterior is not None and corner:
         written.append(write_corner(posterior, out / "corner.png"))
+    if cv_png is not None:
+        written.append(write_bytes_atomic(out / "cv.png", cv_png))
     return written
 
 
@@ -133,6 +141,8 @@ def save_fit(
     timings: dict[str, Any] | None = None,
     plot: bool = True,
     corner: bool = True,
+    cross_validation: Any = None,
+    model_choice: Any = None,
 ) -> pathlib.Path:
     """Write a fit the way ``fit-pigment`` does: ``out_dir/fit.json``, ``out_dir/fit.png`` and, with a
     posterior, ``out_dir/corner.png``. Each file is written atomically (temporary file, then ``os.replace``),
@@ -158,6 +168,9 @@ def save_fit(
         timings: extra timings (seconds) merged into fit.json's ``timings``.
         plot: write fit.png (data, model, residuals).
         corner: with a posterior, write corner.png (:func:`~naraehon_fit.write_corner`).
+        cross_validation: a :class:`~naraehon_fit.fit.CrossValidation` of this fit (fit.json's
+            ``cross_validation`` and, with ``plot``, ``cv.png``: each left-out prediction against its data), or None.
+        model_choice: the :class:`~naraehon_fit.fit.ModelChoice` that chose this fit's model (``model_choice``).
 
     Returns:
         The path of ``fit.json``.
@@ -174,6 +187,8 @@ def save_fit(
         timings=timings,
         plot=plot,
         corner=corner,
+        cross_validation=cross_validation,
+        model_choice=model_choice,
     )
     return next(p for p in written if p.name == "fit.json")
 

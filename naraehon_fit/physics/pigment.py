@@ -23,8 +23,9 @@ from naraehon_fit.physics.geometry import Geometry
 from naraehon_fit.physics.grains import GrainLaw, get_law, roughness_from_grain
 from naraehon_fit.physics.reflectance import reflectance_factor
 from naraehon_fit.physics.rho_dt_table import in_table_domain, table_domain
+from naraehon_fit.physics.transport import Transport
 
-__all__ = ["PigmentParameters", "law_terms", "predict_spectrum", "resolve_rho_dt_method"]
+__all__ = ["PigmentParameters", "law_coefficients", "law_terms", "predict_spectrum", "resolve_rho_dt_method"]
 
 
 @jax.tree_util.register_dataclass
@@ -70,8 +71,32 @@ def law_terms(
         (sigma_s' multiplier, darkening factor), dimensionless.
     """
     g = get_law(law)
+    if type(g).coefficients is not GrainLaw.coefficients:
+        raise NotImplementedError(
+            f"grain law {g.name!r} changes sigma_a with the grain size: its map is law_coefficients, not law_terms"
+        )
     exponent = None if g.exponent is None else getattr(params, g.exponent)
     return g.terms(grain_size_um, params.d_ref_um, exponent)
+
+
+def law_coefficients(
+    params: PigmentParameters, law: str | GrainLaw, grain_size_um: ArrayLike
+) -> tuple[Float[Array, "..."] | ArrayLike, Float[Array, "..."] | ArrayLike, Float[Array, "..."] | float]:
+    """(sigma_a(d), sigma_s'(d), darkening factor) of ``law`` at ``grain_size_um`` (µm), from the parameters at
+    d_ref (see :meth:`naraehon_fit.physics.grains.GrainLaw.coefficients`).
+
+    Arguments:
+        params: the pigment's parameters (sigma_a, sigma_s' at d_ref, eta, the exponents, ``d_ref_um``).
+        law: a registered grain law or its name.
+        grain_size_um: the grain size d, µm (> 0), broadcasting against the spectra (e.g. a column).
+
+    Returns:
+        (sigma_a(d) in mm^-1, sigma_s'(d) in mm^-1, darkening factor, dimensionless). For the laws defined by
+        :meth:`~naraehon_fit.physics.grains.GrainLaw.terms` alone sigma_a(d) is ``params.sigma_a`` itself.
+    """
+    g = get_law(law)
+    exponent = None if g.exponent is None else getattr(params, g.exponent)
+    return g.coefficients(grain_size_um, params.d_ref_um, params.sigma_a, params.sigma_s_prime, params.eta, exponent)
 
 
 def predict_spectrum(
@@ -81,6 +106,7 @@ def predict_spectrum(
     law: str | GrainLaw = "paper",
     normalization: Literal["unit", "paper"] = "unit",
     rho_dt_method: Literal["quadrature", "table", "auto"] = "quadrature",
+    transport: str | Transport = "dipole",
 ) -> Float[Array, " n_wl"]:
     """Reflectance factor spectrum of a swatch of grain size ``grain_size_um`` (µm) under ``geometry``.
 
@@ -88,11 +114,13 @@ def predict_spectrum(
         params: the pigment's parameters at the reference size ``params.d_ref_um``.
         geometry: the measurement geometry.
         grain_size_um: the grain size d, µm.
-        law: a registered grain law or its name (``paper``, ``power``, ``scattering``, ...): it gives sigma_s'(d)
-            and the darkening of the subsurface term.
+        law: a registered grain law or its name (``paper``, ``power``, ``scattering``, ``hapke``, ...): it gives
+            sigma_a(d), sigma_s'(d) and the darkening of the subsurface term (:func:`law_coefficients`).
         normalization: of the Beckmann distribution (Eq. 8): ``unit`` or ``paper``.
         rho_dt_method: how rho_dt is evaluated (:func:`naraehon_fit.optics.rho_dt`); :func:`resolve_rho_dt_method`
             picks it for a fit.
+        transport: the subsurface transport (:mod:`naraehon_fit.physics.transport`): ``dipole`` (default, the
+            paper's) or ``adding_doubling`` (wide illumination only), or a transport object.
 
     Returns:
         The reflectance factor (pi x BRDF) on the parameters' wavelength grid. The roughness follows
@@ -100,16 +128,17 @@ def predict_spectrum(
     """
     d = jnp.asarray(grain_size_um)
     m = roughness_from_grain(d, params.m_ref, params.d_ref_um, params.beta)
-    s_mult, dark = law_terms(params, law, d)
+    sigma_a, sigma_s, dark = law_coefficients(params, law, d)
     return reflectance_factor(
         geometry,
-        params.sigma_a,
-        params.sigma_s_prime * s_mult,
+        sigma_a,
+        sigma_s,
         params.eta,
         m,
         normalization,
         darkening=dark,
         rho_dt_method=rho_dt_method,
+        transport=transport,
     )
 
 

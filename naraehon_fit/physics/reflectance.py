@@ -9,10 +9,10 @@ import math
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
-from naraehon_fit.physics.dipole import dipole_disk, dipole_total
 from naraehon_fit.physics.geometry import Geometry
 from naraehon_fit.physics.microfacet import Normalization, torrance_sparrow
-from naraehon_fit.physics.rho_dt import Method, rho_dt, rho_dt_hemispherical_average
+from naraehon_fit.physics.rho_dt import Method, rho_dt
+from naraehon_fit.physics.transport import Transport, get_transport
 
 __all__ = ["reflectance_components", "reflectance_factor"]
 
@@ -26,18 +26,20 @@ def reflectance_components(
     normalization: Normalization = "unit",
     *,
     rho_dt_method: Method = "quadrature",
+    transport: str | Transport = "dipole",
 ) -> tuple[Float[Array, "..."], Float[Array, "..."]]:
     r"""Specular and subsurface parts of the reflectance factor (each relative to a perfect Lambertian reflector).
 
     Bidirectional (a goniophotometer with a white-standard reference):
 
     * specular: :math:`\pi f_r(\omega_i, \omega_o)`, Eq. (5);
-    * subsurface: Eq. (2) integrated over the illuminated disk of radius a centred on the viewed point,
+    * subsurface: the ``transport``'s (:mod:`naraehon_fit.physics.transport`); the dipole's (the default) is
+      Eq. (2) integrated over the illuminated disk of radius a centred on the viewed point,
       :math:`\rho_{dt}(\omega_i)\,\rho_{dt}(\omega_o)\int_0^a R_d(r)\,2\pi r\,dr` (closed form; the dipole's
       total when ``spot_radius_mm`` is None).
 
     Hemispherical (directional--hemispherical, specular included): the specular part is the boundary's albedo
-    :math:`1 - \rho_{dt}(\omega_i)` (Eq. 3), the subsurface part
+    :math:`1 - \rho_{dt}(\omega_i)` (Eq. 3), the dipole's subsurface part
     :math:`\rho_{dt}(\omega_i)\,R\,\cdot 2\int_0^1\rho_{dt}(\mu)\mu\,d\mu`.
 
     Terms that do not depend on wavelength (rho_dt for scalar eta and m) are evaluated once and broadcast.
@@ -51,30 +53,32 @@ def reflectance_components(
         normalization: of the Beckmann distribution.
         rho_dt_method: how rho_dt of the incident and viewing directions is evaluated (:func:`~.optics.rho_dt`:
             ``quadrature``, ``table`` or ``auto``); the hemispherical average always uses the quadrature.
+        transport: the subsurface transport, a registered :class:`~naraehon_fit.physics.transport.Transport` or
+            its name: ``dipole`` (default, the paper's) or ``adding_doubling`` (wide illumination only).
 
     Returns:
         (specular, subsurface), dimensionless reflectance factors broadcast to a common shape.
+
+    Raises:
+        InputError: the transport is not registered, or it cannot take the geometry (a finite spot with
+            ``adding_doubling``; key ``geometry.spot_radius_mm``).
     """
     if not isinstance(geometry, Geometry):  # pyright: ignore[reportUnnecessaryIsInstance] (callers from untyped code)
         raise TypeError(f"geometry must be a naraehon_fit.Geometry, got {type(geometry).__name__}")
+    model = get_transport(transport)
+    model.check_geometry(geometry)
     wi, wo = geometry.directions()
-    cos_i = math.cos(math.radians(geometry.incidence_deg))
-    if geometry.spot_radius_mm is None or geometry.wide:
-        diffuse = dipole_total(sigma_a, sigma_s_prime, eta)
-    else:
-        diffuse = dipole_disk(geometry.spot_radius_mm, sigma_a, sigma_s_prime, eta)
-    t_i = rho_dt(cos_i, roughness, eta, normalization, method=rho_dt_method)
     if geometry.kind == "bidirectional":
-        cos_o = math.cos(math.radians(geometry.view_deg))
-        t_o = rho_dt(cos_o, roughness, eta, normalization, method=rho_dt_method)
         dtype = jnp.result_type(jnp.asarray(roughness), jnp.asarray(eta), float)
         specular = math.pi * torrance_sparrow(
             jnp.asarray(wi, dtype), jnp.asarray(wo, dtype), roughness, eta, normalization
         )
-        subsurface = t_i * t_o * diffuse
     else:
-        specular = 1.0 - t_i
-        subsurface = t_i * rho_dt_hemispherical_average(roughness, eta, normalization) * diffuse
+        cos_i = math.cos(math.radians(geometry.incidence_deg))
+        specular = 1.0 - rho_dt(cos_i, roughness, eta, normalization, method=rho_dt_method)
+    subsurface = model.subsurface(
+        geometry, sigma_a, sigma_s_prime, eta, roughness, normalization, rho_dt_method=rho_dt_method
+    )
     specular, subsurface = jnp.broadcast_arrays(specular, subsurface)
     return specular, subsurface
 
@@ -89,6 +93,7 @@ def reflectance_factor(
     *,
     darkening: ArrayLike = 1.0,
     rho_dt_method: Method = "quadrature",
+    transport: str | Transport = "dipole",
 ) -> Float[Array, "..."]:
     r"""Reflectance factor (pi x BRDF, or directional--hemispherical reflectance) of the pigment layer.
 
@@ -105,11 +110,19 @@ def reflectance_factor(
         normalization: of the Beckmann distribution (Eq. 8): ``"unit"`` or ``"paper"``.
         darkening: the grain law's factor of the subsurface part (dimensionless).
         rho_dt_method: as in :func:`reflectance_components`.
+        transport: as in :func:`reflectance_components` (``dipole``, the default, or ``adding_doubling``).
 
     Returns:
         The reflectance factor, dimensionless, broadcast over the inputs.
     """
     specular, subsurface = reflectance_components(
-        geometry, sigma_a, sigma_s_prime, eta, roughness, normalization, rho_dt_method=rho_dt_method
+        geometry,
+        sigma_a,
+        sigma_s_prime,
+        eta,
+        roughness,
+        normalization,
+        rho_dt_method=rho_dt_method,
+        transport=transport,
     )
     return specular + darkening * subsurface

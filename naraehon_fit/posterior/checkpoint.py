@@ -19,13 +19,14 @@ from typing import Any, cast
 import emcee
 import h5py
 import numpy as np
+from emcee.ensemble import walkers_independent
 
 from naraehon_fit.errors import InputError
 from naraehon_fit.files import sha256_bytes, write_atomic
 from naraehon_fit.posterior.density import LogPosterior
 from naraehon_fit.posterior.options import PosteriorOptions
 
-__all__ = ["CheckpointBackend", "options_fingerprint"]
+__all__ = ["CheckpointBackend", "DamagedChain", "options_fingerprint", "read_stored"]
 
 _GROUP = "mcmc"
 # checkpoint_every: auto: the chain is written to its file at least this often (s), and at every convergence check
@@ -56,6 +57,79 @@ def _group(f: h5py.File) -> h5py.Group:
 def _dataset(f: h5py.File, name: str) -> h5py.Dataset:
     """A dataset of the chain's group."""
     return cast(h5py.Dataset, _group(f)[name])
+
+
+#: no stored coordinate or log-density is larger in magnitude (the sigmoids and exponentials of the unconstrained
+#: coordinates saturate long before; beyond it the autocorrelation's sums would overflow)
+_MAX_ABS = 1e100
+
+
+class DamagedChain(Exception):
+    """What is wrong with a chain file's contents, in words (:func:`read_stored`)."""
+
+
+def _count(attrs: dict[str, Any], key: str, minimum: int) -> int:
+    """The integer attribute ``key`` (at least ``minimum``)."""
+    v = attrs.get(key)
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)) or v < minimum:
+        raise DamagedChain(f"attribute {key!r} is {v!r}, not an integer >= {minimum}")
+    return int(v)
+
+
+def _floats(g: h5py.Group, name: str, shape: tuple[int, ...], rows: int | None) -> np.ndarray:
+    """The float dataset ``name`` of ``shape`` (its first axis at least ``rows`` long, of which ``rows`` are read;
+    None: the whole of exactly ``shape``), finite."""
+    d = g.get(name)
+    if not isinstance(d, h5py.Dataset):
+        raise DamagedChain(f"no dataset {name!r}")
+    want = shape if rows is None else ("n >= " + str(rows), *shape)
+    ok = d.dtype.kind == "f" and d.ndim == len(want)
+    ok = ok and (d.shape == shape if rows is None else d.shape[1:] == shape and d.shape[0] >= rows)
+    if not ok:
+        raise DamagedChain(f"dataset {name!r} is {d.dtype} of shape {d.shape}, expected floats of shape {want}")
+    a = np.asarray(d[()] if rows is None else d[:rows], dtype=np.float64)
+    if not np.all(np.abs(a) <= _MAX_ABS):
+        raise DamagedChain(f"dataset {name!r} holds values that are not finite or beyond +-{_MAX_ABS:g}")
+    return a
+
+
+def _random_state(attrs: dict[str, Any]) -> tuple | None:
+    """The sampler's stored random state (``random_state_0`` ...), checked by NumPy; None where none is stored."""
+    keys = [k for k in attrs if k.startswith("random_state_")]
+    if not keys:
+        return None
+    if sorted(keys) != sorted(f"random_state_{i}" for i in range(len(keys))):
+        raise DamagedChain(f"random state attributes {sorted(keys)} are not random_state_0 ... _{len(keys) - 1}")
+    state = tuple(attrs[f"random_state_{i}"] for i in range(len(keys)))
+    try:
+        np.random.RandomState().set_state(state)
+    except (ValueError, TypeError, IndexError) as e:
+        raise DamagedChain(f"the stored random state is invalid ({e})") from None
+    return state
+
+
+def read_stored(
+    f: h5py.File, shape: tuple[int, int] | None = None
+) -> tuple[dict[str, Any], np.ndarray, np.ndarray, np.ndarray, tuple | None]:
+    """A chain file's contents, checked: (attributes, chain (n, walkers, ndim), log_prob (n, walkers), accepted
+    (walkers,), random state), n the ``iteration`` attribute. ``shape``: the run's (walkers, ndim), which the
+    file must have. Raises :class:`DamagedChain` saying what is wrong (h5py's own errors pass through)."""
+    g = f.get(_GROUP)
+    if not isinstance(g, h5py.Group):
+        raise DamagedChain(f"no group {_GROUP!r}")
+    attrs: dict[str, Any] = dict(g.attrs)
+    n = _count(attrs, "iteration", 0)
+    nw, nd = _count(attrs, "nwalkers", 1), _count(attrs, "ndim", 1)
+    if shape is not None and (nw, nd) != tuple(shape):
+        raise DamagedChain(f"{nw} walkers x {nd} dimensions; this run has {shape[0]} x {shape[1]}")
+    chain = _floats(g, "chain", (nw, nd), n)
+    logp = _floats(g, "log_prob", (nw,), n)
+    acc = _floats(g, "accepted", (nw,), None)
+    if np.any(acc < 0) or np.any(acc > n):
+        raise DamagedChain(f"acceptance counts outside [0, {n}] (the steps stored)")
+    if n > 0 and not walkers_independent(chain[-1]):
+        raise DamagedChain("the walkers of the last step are not linearly independent")
+    return attrs, chain, logp, acc, _random_state(attrs)
 
 
 class CheckpointBackend(emcee.backends.Backend):
@@ -104,7 +178,7 @@ class CheckpointBackend(emcee.backends.Backend):
         assert self.path is not None
 
         def fill(tmp: str) -> None:
-            with h5py.File(tmp, "w") as f:
+            with h5py.File(tmp, "w", libver="latest") as f:  # checksummed metadata
                 g = f.create_group(_GROUP)
                 g.attrs["version"] = emcee.__version__
                 g.attrs["nwalkers"] = self.nwalkers
@@ -112,11 +186,13 @@ class CheckpointBackend(emcee.backends.Backend):
                 g.attrs["has_blobs"] = False
                 g.attrs["iteration"] = 0
                 g.attrs["fingerprint"] = fingerprint
-                g.create_dataset("accepted", data=np.zeros(self.nwalkers))
+                g.create_dataset("accepted", data=np.zeros(self.nwalkers), fletcher32=True)  # checksummed data
                 shape, maxshape = (0, self.nwalkers, self.ndim), (None, self.nwalkers, self.ndim)
-                g.create_dataset("chain", shape, maxshape=maxshape, dtype=np.float64, chunks=(64, *shape[1:]))
+                chunks = (64, *shape[1:])
+                g.create_dataset("chain", shape, np.float64, maxshape=maxshape, chunks=chunks, fletcher32=True)
                 shape, maxshape = (0, self.nwalkers), (None, self.nwalkers)
-                g.create_dataset("log_prob", shape, maxshape=maxshape, dtype=np.float64, chunks=(64, *shape[1:]))
+                chunks = (64, *shape[1:])
+                g.create_dataset("log_prob", shape, np.float64, maxshape=maxshape, chunks=chunks, fletcher32=True)
 
         write_atomic(self.path, fill)
         self._stored = 0
@@ -129,7 +205,7 @@ class CheckpointBackend(emcee.backends.Backend):
         if self.path is None or self._stored == self.iteration:
             return
         if self._file is None:
-            self._file = h5py.File(self.path, "a")
+            self._file = h5py.File(self.path, "a", libver="latest")
         a, b = self._stored, self.iteration
         g, chain, log_prob = _group(self._file), _dataset(self._file, "chain"), _dataset(self._file, "log_prob")
         chain.resize(b, axis=0)
@@ -152,36 +228,44 @@ class CheckpointBackend(emcee.backends.Backend):
 
     def load_file(self) -> dict[str, Any]:
         """Restore the chain, acceptance counts and random state from the file; returns its attributes.
-        Raises :class:`~naraehon_fit.errors.InputError` when the file cannot be read."""
+
+        Everything is checked before use (:func:`read_stored`): a file that cannot be read, a chunk whose
+        checksum fails, a missing or mistyped dataset or attribute, shapes that disagree with each other or with
+        this run's walkers and dimensions, non-finite values, an invalid random state or a last step whose walkers
+        are not linearly independent raise :class:`~naraehon_fit.errors.InputError` naming the file."""
         assert self.path is not None
+        shape = (self.nwalkers, self.ndim) if self.initialized else None
         try:
             with h5py.File(self.path, "r") as f:
-                attrs: dict[str, Any] = dict(_group(f).attrs)
-                n = int(attrs["iteration"])
-                chain = np.asarray(_dataset(f, "chain")[:n])
-                logp = np.asarray(_dataset(f, "log_prob")[:n])
-                acc = np.asarray(_dataset(f, "accepted")[:])
-        except (OSError, KeyError) as e:
+                stored = read_stored(f, shape)
+        except (OSError, KeyError, ValueError, TypeError, RuntimeError) as e:  # h5py: unreadable, a failed checksum
             raise InputError(
                 f"cannot resume: the chain file is unreadable ({e}); delete it or run without --resume",
                 file=str(self.path),
             ) from None
-        self.reset(int(attrs["nwalkers"]), int(attrs["ndim"]))
+        except DamagedChain as e:
+            raise InputError(
+                f"cannot resume: the chain file is damaged ({e}); delete it or run without --resume",
+                file=str(self.path),
+            ) from None
+        attrs, chain, logp, acc, random_state = stored
+        n = chain.shape[0]
+        self.reset(chain.shape[1], chain.shape[2])
         self.grow(n, None)
         self.chain[:n] = chain
         self.log_prob[:n] = logp
         self.accepted = acc
         self.iteration = n
         self._stored = n
-        keys = sorted((k for k in attrs if k.startswith("random_state_")), key=lambda s: int(s.rsplit("_", 1)[1]))
-        self.random_state = tuple(attrs[k] for k in keys) if keys else None
+        self.random_state = random_state
         return attrs
 
     def resume(self, fingerprint: str) -> int:
         """Load the file (:meth:`load_file`) and return its number of steps; raises
         :class:`~naraehon_fit.errors.InputError` when it was written under another ``fingerprint``."""
         attrs = self.load_file()
-        if attrs.get("fingerprint") != fingerprint:
+        stored = attrs.get("fingerprint")
+        if not isinstance(stored, str) or stored != fingerprint:
             raise InputError(
                 "cannot resume: the stored chain comes from another problem, prior, seed or walker count; "
                 "delete it or run without --resume",

@@ -8,7 +8,9 @@ any grain number of Table 1 or any size in µm on request, predicted by the fitt
 * ``render``: the same medium as a renderer needs it, the darkening folded into the albedo. A renderer has no
   "darkening" knob, so the reduced albedo alpha_r is chosen so that the dipole's total diffuse reflectance is
   the darkened one, R(alpha_r) = (d_ref/d)^k R(alpha') (:func:`~naraehon_fit.optics.albedo_from_total`), at the
-  same reduced extinction sigma_t' = sigma_a + sigma_s'; sigma_a = (1 - alpha_r) sigma_t',
+  same reduced extinction sigma_t' = sigma_a + sigma_s' (R the level of the fit's transport,
+  :meth:`~naraehon_fit.physics.transport.Transport.level`, inverted with that of the render transport: the fit's
+  own, or adding-doubling where a dipole fit is re-mapped for a path tracer); sigma_a = (1 - alpha_r) sigma_t',
   sigma_s = alpha_r sigma_t' with an isotropic phase function (g = 0, so sigma_s is sigma_s'). For a law
   without darkening the factor is 1 and ``render`` equals the model;
 * ``rgb``: a linear-sRGB reduction. Per channel c, the albedo alpha_c is the one whose model reflectance factor
@@ -66,11 +68,12 @@ from naraehon_fit.outputs.library.model import (
     Swatch,
     validate,
 )
-from naraehon_fit.physics import albedo_from_total, dipole_total, rho_dt_hemispherical_average
+from naraehon_fit.physics import rho_dt_hemispherical_average
 from naraehon_fit.physics.geometry import Geometry
 from naraehon_fit.physics.grains import roughness_from_grain
 from naraehon_fit.physics.pigment import PigmentParameters, law_terms, resolve_rho_dt_method
 from naraehon_fit.physics.reflectance import reflectance_components
+from naraehon_fit.physics.transport import get_transport, transport_names
 from naraehon_fit.version import __version__
 
 Normalization = Literal["unit", "paper"]
@@ -109,21 +112,28 @@ def _wide(geometry: Geometry) -> Geometry:
     return Geometry(geometry.incidence_deg, geometry.view_deg, geometry.azimuth_deg, None, geometry.kind)
 
 
-def _rgb_set(w, target, geom_ref, eta_c, m, sigma_t, normalization: Normalization, rho_dt_method: RhoDtMethod):
-    """The RGB channels' albedo (albedo_from_total of the boundary-corrected target) and sigma_t'."""
-    # the RGB set's boundary: RF = spec + t_i t_o R (alpha' = 1 has R = 1: (0, 1) gives t_i t_o itself)
+def _rgb_set(
+    w, target, geom_ref, eta_c, m, sigma_t, normalization: Normalization, rho_dt_method: RhoDtMethod, render: str
+):
+    """The RGB channels' albedo (the render transport's inverse of the boundary-corrected target) and sigma_t'."""
+    # the RGB set's boundary: RF = spec + t_i t_o R (the dipole's alpha' = 1 has R = 1: (0, 1) gives t_i t_o)
     spec_c, t_io = reflectance_components(geom_ref, 0.0, 1.0, eta_c, m, normalization, rho_dt_method=rho_dt_method)
     r_c = (target - spec_c) / t_io
-    out_of_range = jnp.any(r_c <= 0.0) | jnp.any(r_c >= 1.0)
-    r_c = jnp.clip(r_c, 1e-9, 1.0 - 1e-12)
-    albedo_c = albedo_from_total(r_c, eta_c)
+    transport = get_transport(render)
+    mu_ref = math.cos(math.radians(geom_ref.incidence_deg))
+    r_max = transport.max_level(eta_c, mu_ref)
+    out_of_range = jnp.any(r_c <= 0.0) | jnp.any(r_c >= r_max)
+    r_c = jnp.clip(r_c, 1e-9, r_max - 1e-12)
+    albedo_c = transport.albedo_from_level(r_c, eta_c, mu_ref)
     wpos = jnp.maximum(w, 0.0)
     wpos = wpos / jnp.sum(wpos, axis=1, keepdims=True)
     sigma_t_c = jnp.exp(wpos @ jnp.log(sigma_t))
     return {"r_c": r_c, "out_of_range": out_of_range, "albedo_c": albedo_c, "sigma_t_c": sigma_t_c}
 
 
-@functools.partial(jax.jit, static_argnames=("law", "normalization", "geom_fit", "geom_ref", "rho_dt_method"))
+@functools.partial(
+    jax.jit, static_argnames=("law", "normalization", "geom_fit", "geom_ref", "rho_dt_method", "transport", "render")
+)
 def _grain_core(
     params: PigmentParameters,
     eta_c,
@@ -135,26 +145,35 @@ def _grain_core(
     geom_fit: Geometry,
     geom_ref: Geometry,
     rho_dt_method: RhoDtMethod = "quadrature",
+    transport: str = "dipole",
+    render: str = "dipole",
 ) -> dict[str, Array]:
     """Everything for one grain size d (µm): the model's and the render medium, the swatch's spectral RF at the
-    fit geometry, and the RGB reduction at the reference geometry (see the module doc)."""
+    fit geometry, and the RGB reduction at the reference geometry (see the module doc). ``transport`` is the
+    fit's; ``render`` the one whose level the render medium's albedo reproduces (the fit's, or
+    ``adding_doubling`` for a dipole fit re-mapped for a path tracer)."""
     sa, eta = params.sigma_a, params.eta
     s_mult, dark = law_terms(params, law, d)
     ss = params.sigma_s_prime * s_mult
     m = roughness_from_grain(d, params.m_ref, params.d_ref_um, params.beta)
-    total = dark * dipole_total(sa, ss, eta)
-    saturated = jnp.any(total >= 1.0 - 1e-12)
-    total = jnp.minimum(total, 1.0 - 1e-12)
-    albedo_r = albedo_from_total(total, eta)
+    fit_t, render_t = get_transport(transport), get_transport(render)
+    mu_ref = math.cos(math.radians(geom_ref.incidence_deg))
+    total = dark * fit_t.level(sa, ss, eta, mu_ref)
+    r_max = render_t.max_level(eta, mu_ref)
+    saturated = jnp.any(total >= r_max - 1e-12)
+    total = jnp.minimum(total, r_max - 1e-12)
+    albedo_r = render_t.albedo_from_level(total, eta, mu_ref)
     sigma_t = sa + ss
-    spec_f, sub_f = reflectance_components(geom_fit, sa, ss, eta, m, normalization, rho_dt_method=rho_dt_method)
+    spec_f, sub_f = reflectance_components(
+        geom_fit, sa, ss, eta, m, normalization, rho_dt_method=rho_dt_method, transport=fit_t
+    )
     rf_swatch = spec_f + dark * sub_f
     # the spectral RF at the reference geometry, wide illumination (darkening folded into albedo_r)
     spec_l, sub_l = reflectance_components(
-        geom_ref, 1.0 - albedo_r, albedo_r, eta, m, normalization, rho_dt_method=rho_dt_method
+        geom_ref, 1.0 - albedo_r, albedo_r, eta, m, normalization, rho_dt_method=rho_dt_method, transport=render_t
     )
     target = w @ (spec_l + sub_l)
-    rgb = _rgb_set(w, target, geom_ref, eta_c, m, sigma_t, normalization, rho_dt_method)
+    rgb = _rgb_set(w, target, geom_ref, eta_c, m, sigma_t, normalization, rho_dt_method, render)
     return {
         "sigma_s_prime": ss,
         "m": m,
@@ -178,8 +197,9 @@ def _scalar_eta(eta: np.ndarray, w: np.ndarray) -> float:
     return float(np.sum(wy * eta) / np.sum(wy))
 
 
-def grain_table(fm: FittedModel, sizes_um: Sequence[float]) -> dict[str, Any]:
-    """Per-grain arrays (leading axis = grain) of a fitted model at grain sizes ``sizes_um`` (µm).
+def grain_table(fm: FittedModel, sizes_um: Sequence[float], render: str | None = None) -> dict[str, Any]:
+    """Per-grain arrays (leading axis = grain) of a fitted model at grain sizes ``sizes_um`` (µm); ``render``:
+    the transport the render medium is made for (default the fit's own, ``fm.transport``).
 
     **Returns:** sigma_a (n_wl,), sigma_s_prime, eta, m, darkening, albedo_r, sigma_t, total (the darkened total
     diffuse reflectance), rf_swatch (spectral RF at the fit geometry), target (linear sRGB of the spectral RF at
@@ -208,6 +228,8 @@ def grain_table(fm: FittedModel, sizes_um: Sequence[float]) -> dict[str, Any]:
             geom_fit=geoms[0],
             geom_ref=geoms[1],
             rho_dt_method=method,
+            transport=fm.transport,
+            render=fm.transport if render is None else render,
         )
         for dd in d
     ]
@@ -273,11 +295,11 @@ def _rgb_block(t: dict[str, Any], i: int, geom_ref: Geometry) -> RgbBlock:
 
 
 def _grain_entries(
-    fm: FittedModel, reqs: Sequence[GrainRequest], measured_sizes: set[float], colour: str
+    fm: FittedModel, reqs: Sequence[GrainRequest], measured_sizes: set[float], colour: str, render: str
 ) -> list[GrainEntry]:
     wl = np.asarray(fm.wavelength_nm, dtype=np.float64)
     sizes = [r.size() for r in reqs]
-    t = grain_table(fm, sizes)
+    t = grain_table(fm, sizes, render)
     geom_ref = _wide(fm.geometry)
     out = []
     for i, (r, d) in enumerate(zip(reqs, sizes)):
@@ -375,9 +397,16 @@ def _is_synthetic(fit: FitFile) -> bool:
     )
 
 
-def pigment_entry(fit: FitFile, grains: Sequence[GrainRequest] | None, colour: str) -> PigmentEntry:
-    """The library entry of one fit: its parameters and the grains asked for (default: the measured ones)."""
+def pigment_entry(
+    fit: FitFile, grains: Sequence[GrainRequest] | None, colour: str, remap: bool = False
+) -> PigmentEntry:
+    """The library entry of one fit: its parameters and the grains asked for (default: the measured ones).
+    ``remap``: make the render medium of a fit whose transport a path tracer does not solve (the dipole) for
+    the path tracer's (adding-doubling), so that it renders the fitted reflectance."""
     fm = fit.model
+    render = fm.transport
+    if remap and not get_transport(fm.transport).path_traced:
+        render = next(n for n in transport_names() if get_transport(n).path_traced)
     reqs, measured_sizes = _requested_grains(fit, grains)
     params = _parameters(fit.raw)
     prov = fit.raw.get("provenance", {})
@@ -394,7 +423,9 @@ def pigment_entry(fit: FitFile, grains: Sequence[GrainRequest] | None, colour: s
         wavelength_nm=np.asarray(fm.wavelength_nm, dtype=np.float64).tolist(),
         parameters=params,
         identifiability=Identifiability(undetermined=_undetermined(params), note=_IDENTIFIABILITY_NOTE),
-        grains=_grain_entries(fm, reqs, measured_sizes, colour),
+        grains=_grain_entries(fm, reqs, measured_sizes, colour, render),
+        transport=fm.transport,
+        render_transport=render,
     )
 
 
@@ -404,6 +435,7 @@ def build_document(
     grains: Mapping[str, Sequence[GrainRequest] | None] | None = None,
     colour: str = "both",
     progress: Callable[[str], None] | None = None,
+    remap: bool = False,
 ) -> LibraryDocument:
     """The typed library of fits already read (:func:`~naraehon_fit.outputs.fitfile.read_fit`).
 
@@ -413,6 +445,8 @@ def build_document(
             skipped when ``grains`` is given.
         colour: ``"spectral"``, ``"rgb"`` or ``"both"`` (which per-grain blocks to compute).
         progress: called with a short message before each pigment is computed.
+        remap: for fits made with a transport that a path tracer does not solve (the dipole), make the render
+            medium's albedo the one whose adding-doubling level is the fit's (:func:`pigment_entry`).
 
     **Raises:** :class:`~naraehon_fit.InputError` for an unknown colour mode or grain.
     """
@@ -426,7 +460,7 @@ def build_document(
         if grains is not None and name not in grains:
             continue
         say(f"pigment {name}")
-        pigments.append(pigment_entry(fit, None if grains is None else grains[name], colour))
+        pigments.append(pigment_entry(fit, None if grains is None else grains[name], colour, remap))
     return LibraryDocument(
         schema=SCHEMA_ID,
         schema_version=SCHEMA_VERSION,

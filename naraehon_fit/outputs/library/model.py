@@ -204,6 +204,10 @@ class PigmentEntry(_Entry):
     parameters: dict[str, ParameterEntry]
     identifiability: Identifiability
     grains: list[GrainEntry]
+    #: the fit's transport (fit.json ``model.transport``) and the one the render media are made for: the same,
+    #: or ``adding_doubling`` for a dipole fit re-mapped (``fit-pigment export --remap``)
+    transport: Literal["dipole", "adding_doubling"] = "dipole"
+    render_transport: Literal["dipole", "adding_doubling"] = "dipole"
 
     @pydantic.field_validator("grain_law")
     @classmethod

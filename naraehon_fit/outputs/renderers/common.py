@@ -13,8 +13,12 @@ import re
 from collections.abc import Iterator, Mapping
 from typing import Any
 
+import numpy as np
+
 from naraehon_fit.errors import InputError
 from naraehon_fit.outputs.library import LibraryDocument
+from naraehon_fit.physics.transport import get_transport
+from naraehon_fit.physics.transport.difference import dipole_vs_path_tracer
 
 __all__ = [
     "RENDER_RANGE_NM",
@@ -25,6 +29,8 @@ __all__ = [
     "held_ends",
     "material_id",
     "materials",
+    "transport_note",
+    "transport_warnings",
 ]
 
 #: a library document, typed or as its JSON values
@@ -78,6 +84,58 @@ def header_lines(doc: Mapping[str, Any], colour: str) -> list[str]:
             "law's darkening is folded into the albedo."
         ),
     ]
+
+
+def _render_albedo(g: Mapping[str, Any], colour: str) -> np.ndarray:
+    if colour == "spectral" and "spectral" in g:
+        return np.asarray(g["spectral"]["render"]["albedo"], dtype=np.float64)
+    return np.asarray(g["rgb"]["albedo"], dtype=np.float64)
+
+
+def transport_note(p: Mapping[str, Any], g: Mapping[str, Any], colour: str) -> str:
+    """One sentence on the transport a grain's volumetric parameters come from, for the renderer file and the
+    export's warnings.
+
+    For a render medium made for the dipole (a fit with ``model.transport: dipole``, not re-mapped) it says that
+    the parameters are the dipole's and how far a path tracer's subsurface part will lie from the fit's: the
+    shipped table :func:`~naraehon_fit.physics.transport.difference.dipole_vs_path_tracer` at the grain's lowest
+    and highest render albedo (the fit geometry's incidence, the grain's mean eta). Otherwise it names the
+    transport the path tracer shares with the fit (adding-doubling, fitted or re-mapped)."""
+    render = str(p.get("render_transport", "dipole"))
+    fitted = str(p.get("transport", "dipole"))
+    if get_transport(render).path_traced:
+        if render == fitted:
+            return (
+                f"Volumetric parameters of a fit made with model.transport: {fitted} (radiative transfer of a "
+                "semi-infinite layer): the transport a volumetric path tracer solves."
+            )
+        return (
+            f"Re-mapped for a path tracer: the {fitted} fit's albedo re-fitted per wavelength (sigma_t' kept) so that "
+            f"{render} (the transport a path tracer solves) reproduces the fitted subsurface level."
+        )
+    albedo = _render_albedo(g, colour)
+    eta = float(np.mean(np.asarray(g["rgb"]["eta"] if colour == "rgb" else g["eta"], dtype=np.float64)))
+    theta = float(p["measurement_geometry"]["incidence_deg"])
+    q = dipole_vs_path_tracer(albedo, eta, theta)
+    lo, hi = int(np.argmin(albedo)), int(np.argmax(albedo))
+    return (
+        f"WARNING: the volumetric parameters are the dipole's (model.transport: {fitted}): a path tracer solves the "
+        f"full transport and renders the subsurface part {100 * q[lo]:+.0f} % at albedo {albedo[lo]:.3f} and "
+        f"{100 * q[hi]:+.0f} % at albedo {albedo[hi]:.3f} (eta {eta:.3g}, incidence {theta:g} deg; table "
+        "naraehon_fit/data/transport_difference.json). Refit with model.transport: adding_doubling, or export "
+        "with --remap."
+    )
+
+
+def transport_warnings(doc: LibraryLike, colour: str) -> list[str]:
+    """``material id: note`` for every grain whose volumetric parameters a path tracer will not reproduce
+    (:func:`transport_note` of a dipole render medium)."""
+    d = as_json(doc)
+    out = []
+    for p, g, mid in materials(d):
+        if not get_transport(str(p.get("render_transport", "dipole"))).path_traced:
+            out.append(f"{mid}: {transport_note(p, g, colour)}")
+    return out
 
 
 def held_ends(wl, v) -> tuple[list[float], list[float]]:

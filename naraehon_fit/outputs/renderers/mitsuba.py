@@ -5,7 +5,9 @@ Approximations (also written into the file):
 
 * medium: ``roughdielectric`` with the Beckmann distribution, alpha = m (Mitsuba's Beckmann alpha is the RMS
   slope, as m here) but Smith masking, not the V-cavity of Eq. (6); the path tracer solves the full transport
-  that the dipole approximates (BENCHMARKS.md, "export", gives the difference across albedo).
+  that the dipole approximates (BENCHMARKS.md, "export", gives the difference across albedo): each material of a
+  dipole fit says by how much (:func:`~naraehon_fit.outputs.renderers.common.transport_note`); a fit made with
+  ``model.transport: adding_doubling`` (or exported with ``remap``) has the path tracer's transport.
 * ``roughplastic``: a surface model, diffuse_reflectance = R t̄ with R the (darkened) total diffuse reflectance and
   t̄ = 2∫rho_dt(µ)µdµ. Mitsuba's diffuse lobe (nonlinear = false) is t_i t_o diffuse / (η²(1 - F_int)), which
   equals the model's rho_dt(i) rho_dt(o) R when 1 - F_int = t̄/η² (exact for a smooth interface). Mitsuba uses
@@ -20,7 +22,15 @@ import os
 import numpy as np
 
 from naraehon_fit.files import write_text_atomic
-from naraehon_fit.outputs.renderers.common import LibraryLike, as_json, check_mode, header_lines, held_ends, materials
+from naraehon_fit.outputs.renderers.common import (
+    LibraryLike,
+    as_json,
+    check_mode,
+    header_lines,
+    held_ends,
+    materials,
+    transport_note,
+)
 
 __all__ = ["write_mitsuba"]
 
@@ -44,7 +54,9 @@ _USAGE = [
     '  Use: a shape with <ref id="ID_boundary"/> and <ref name="interior" id="ID_medium"/> (volumetric,',
     '  path traced by volpath), or <ref id="ID_plastic"/> (surface approximation, no lateral transport).',
     "  Approximations: roughdielectric uses Smith masking, not the V-cavity G of the fit; Beckmann alpha = m.",
-    "  The path tracer solves the transport that the fit's dipole approximates: see BENCHMARKS.md ('export').",
+    "  A fit made with the dipole: the path tracer solves the transport that the dipole approximates (each",
+    "  material's note gives the difference; BENCHMARKS.md 'export'); one made with adding_doubling (or",
+    "  exported with --remap) has the path tracer's transport.",
     "  roughplastic: diffuse_reflectance = R * tbar (R the total diffuse reflectance of the medium,",
     "  tbar = 2 int rho_dt(mu) mu dmu), nonlinear=false, so that its diffuse lobe is about rho_dt(i) rho_dt(o) R;",
     "  with Mitsuba's own rough transmittances it renders 4-9 % below the model for m <= 0.2, up to ~29 % at",
@@ -92,6 +104,7 @@ def _material_lines(p, g, mid: str, colour: str) -> list[str]:
             f"    <!-- {p['name']} grain {g['grain']} ({g['grain_size_um']:g} um): sigma_t = scale x (values in "
             f"[0, 1]) in mm^-1, Beckmann m = {m:.6g}, eta = {eta:.6g}{eta_note} -->"
         ),
+        f"    <!-- {transport_note(p, g, colour).replace('--', '-')} -->",
         f'    <medium type="homogeneous" id="{mid}_medium">',
         f"        {albedo}",
         f"        {sigma_t}",

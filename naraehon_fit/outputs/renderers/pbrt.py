@@ -2,7 +2,8 @@
 
 Approximations (also written into the file): pbrt-v4's ``subsurface`` boundary is a Trowbridge--Reitz (GGX)
 rough dielectric, not Beckmann: alpha = m (same width parameter, heavier tails); pbrt tabulates photon-beam
-diffusion rather than the dipole.
+diffusion rather than the dipole. Each material says which transport its parameters come from
+(:func:`~naraehon_fit.outputs.renderers.common.transport_note`).
 """
 
 from __future__ import annotations
@@ -12,7 +13,15 @@ import os
 import numpy as np
 
 from naraehon_fit.files import write_text_atomic
-from naraehon_fit.outputs.renderers.common import LibraryLike, as_json, check_mode, header_lines, held_ends, materials
+from naraehon_fit.outputs.renderers.common import (
+    LibraryLike,
+    as_json,
+    check_mode,
+    header_lines,
+    held_ends,
+    materials,
+    transport_note,
+)
 
 __all__ = ["write_pbrt"]
 
@@ -31,7 +40,8 @@ def _pbrt_spectrum(wl, v) -> str:
 _NOTES = [
     "# pbrt-v4 'subsurface': boundary is Trowbridge-Reitz (GGX), NOT Beckmann: roughness = Beckmann m of the",
     "# fit (approximation: same width parameter, heavier tails); remaproughness false so m is used as alpha.",
-    "# pbrt tabulates photon-beam diffusion, not the Jensen dipole of the fit: expect differences at low albedo.",
+    "# pbrt tabulates photon-beam diffusion, not the Jensen dipole of the fit: expect differences at low albedo",
+    "# (each material's note says which transport its parameters come from).",
     "# Spectra are (wavelength nm, value) pairs, held constant from the fit grid's ends to 360 and 830 nm",
     "# (pbrt's sampled range; its piecewise-linear spectra are 0 outside their points).",
     "",
@@ -47,6 +57,7 @@ def _material_lines(p, g, mid: str, colour: str) -> list[str]:
         note = ""
     lines = [
         f"# {p['name']} grain {g['grain']} ({g['grain_size_um']:g} µm), Beckmann m = {g['roughness_m']:.6g}",
+        f"# {transport_note(p, g, colour)}",
         f'MakeNamedMaterial "{mid}"',
         '    "string type" "subsurface"',
     ]

@@ -106,6 +106,56 @@ class GrainLaw(abc.ABC):
             (sigma_s' multiplier, darkening factor), each dimensionless and 1 at ``d_um == d_ref_um``.
         """
 
+    def coefficients(
+        self,
+        d_um: ArrayLike,
+        d_ref_um: ArrayLike,
+        sigma_a_ref: ArrayLike,
+        sigma_s_ref: ArrayLike,
+        eta: ArrayLike,
+        exponent: ArrayLike | None,
+    ) -> tuple[Float[Array, "..."] | ArrayLike, Float[Array, "..."] | ArrayLike, Float[Array, "..."] | float]:
+        """(sigma_a(d), sigma_s'(d), darkening factor) at grain size ``d_um`` from the values at ``d_ref_um``.
+
+        The forward map that :func:`naraehon_fit.physics.pigment.predict_spectrum` applies. The default is built
+        from :meth:`terms`: sigma_a(d) = sigma_a_ref (returned as it is), sigma_s'(d) = sigma_s'_ref times the
+        multiplier, and the darkening factor, so the laws defined by :meth:`terms` alone are unchanged bit for bit.
+        A law in which the size acts through the grain's absorption (sigma_a and sigma_s' both change, e.g.
+        ``hapke``) overrides it. Per wavelength: the values at a wavelength depend on the inputs at that
+        wavelength only (the fit's structured Jacobian relies on it).
+
+        Arguments:
+            d_um: grain size d, µm (> 0), broadcasting against the spectral arrays (e.g. a column).
+            d_ref_um: reference grain size, µm (> 0).
+            sigma_a_ref: absorption coefficient at d_ref, mm^-1 (over wavelength).
+            sigma_s_ref: reduced scattering coefficient at d_ref, mm^-1 (over wavelength).
+            eta: relative refractive index (scalar or over wavelength).
+            exponent: the value of :attr:`exponent` (ignored by a law without one).
+
+        Returns:
+            (sigma_a(d) in mm^-1, sigma_s'(d) in mm^-1, darkening factor of the subsurface term, dimensionless).
+        """
+        s_mult, dark = self.terms(d_um, d_ref_um, exponent)
+        return sigma_a_ref, jnp.asarray(sigma_s_ref) * s_mult, dark
+
+    def reference_albedo(
+        self, albedo: Float[Array, "n_meas n_wl"], d_um: ArrayLike, d_ref_um: float, eta: ArrayLike
+    ) -> Float[Array, " n_wl"] | None:
+        """The data-driven start's reduced albedo alpha'(lambda) at d_ref from each grain's albedo, or None.
+
+        None (the default) leaves it to the generic start (:mod:`naraehon_fit.fit.start`), which reads the law's
+        exponent off the albedo's log-odds or the log diffuse level (:attr:`acts_on`). A law whose albedo
+        depends on the size in another way inverts its own relation here.
+
+        Arguments:
+            albedo: alpha' estimated per grain from its diffuse level, (n_meas, n_wl), in (0, 1).
+            d_um: the grain sizes, µm, (n_meas,).
+            d_ref_um: the reference size, µm.
+            eta: the start's relative refractive index.
+        """
+        del albedo, d_um, d_ref_um, eta
+        return None
+
     @property
     def needs_several_sizes(self) -> bool:
         """A law with a fitted exponent of the grain size needs at least two distinct sizes in the data."""

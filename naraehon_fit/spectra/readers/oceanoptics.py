@@ -45,7 +45,7 @@ def read_oceanoptics(path: str | os.PathLike) -> Table:
             continue
         if s.startswith(">>>>>"):
             break
-        cells = s.split("\t") if "\t" in s else s.split()
+        cells = s.split()  # tabs, or runs of tabs and spaces (columns aligned by hand)
         if len(cells) != 2:
             raise InputError(
                 f"expected two tab-separated columns (wavelength, value), found {len(cells)}", file=file, line=j + 1

@@ -1,0 +1,219 @@
+"""The global search of the fit: a space-filling design over the few nonlinear scalars, each point improved by
+a short batched solve, the best points starting the full solve.
+
+The fit's parameters split into a few shared scalars (eta or the Cauchy A, B; the roughness law's m_ref and beta;
+the grain law's exponent) and the spectral blocks (logit alpha'(lambda), log sigma_s'(lambda)). Given the scalars,
+the spectrum at lambda depends on the spectral values at lambda only, and the data fix the spectral blocks well:
+the start of the spectral blocks can be read off the data for any scalars. So the search
+
+1. lays a Halton design of ``fit.global_search.points`` points over the free scalars, in their unconstrained
+   coordinates, over the physically plausible box :data:`DESIGN_BOX` (intersected with the fit's bounds);
+2. at each point starts the spectral blocks from the data (:func:`naraehon_fit.fit.start.spectral_start`, the
+   scalars traced) and runs ``fit.global_search.steps`` Levenberg--Marquardt iterations in a fixed loop, the
+   first ``profile_steps`` of them with the scalars held (a profile: variable projection solved iteratively),
+   the rest with every parameter free; all points in one vmapped program;
+3. returns the ``keep`` points of lowest cost, which the solve (:mod:`naraehon_fit.fit.solve`) takes as starts
+   of the full least squares, beside the data-driven start.
+
+Which of profile and free short solves finds the global basin more often was measured (BENCHMARKS.md, "global
+fit"); the short solves' costs also serve the honesty rule of the fit: a run is reported converged only if no
+point the fit tried, in the search or in the full solve, has a lower cost
+(:func:`naraehon_fit.fit.pipeline.fit_pigment`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float
+
+from naraehon_fit.fit.jacobian import structured_jacobian
+from naraehon_fit.fit.options import FitOptions
+from naraehon_fit.fit.parametrisation import ETA_B_BOUNDS, scalar_names
+from naraehon_fit.fit.problem import FitProblem
+from naraehon_fit.fit.start import spectral_start, start_theta
+from naraehon_fit.fit.transforms import bounded, log_bounded, log_unbounded, unbounded
+
+__all__ = ["DESIGN_BOX", "design_box", "global_starts", "halton", "profile_solver"]
+
+#: The physically plausible range of each scalar, in its physical unit, that the design covers (m_ref uniform in
+#: log). eta: the relative indices of pigment minerals (about 1.4 to 2.3 in the visible, hematite above); m_ref:
+#: Beckmann rms slopes of powder surfaces at the reference size; beta: the roughness exponent of the law
+#: m = m_ref (d/d_ref)^beta; k, gamma: the grain laws' exponents around their geometric-optics value 1; eta_B:
+#: the Cauchy dispersion of minerals (um^2). The fit's bounds stay wider: this box only places the starts.
+DESIGN_BOX = {
+    "eta": (1.3, 2.4),
+    "eta_A": (1.3, 2.3),
+    "eta_B": (0.0, 0.03),
+    "m_ref": (0.03, 1.0),
+    "beta": (-1.5, 1.5),
+    "k": (0.0, 2.0),
+    "gamma": (0.0, 2.0),
+}
+_PRIMES = (2, 3, 5, 7, 11, 13, 17, 19)
+
+
+def halton(n: int, dim: int, skip: int = 1) -> np.ndarray:
+    """The first ``n`` points (after ``skip``) of the Halton sequence in [0, 1)^dim (radical inverses in the
+    first ``dim`` primes): a deterministic low-discrepancy design.
+
+    Arguments:
+        n: number of points; dim: dimension (<= 8); skip: leading points left out (the first is the origin).
+
+    Returns:
+        The points, shape (n, dim).
+    """
+    if dim > len(_PRIMES):
+        raise ValueError(f"halton: dim={dim} exceeds {len(_PRIMES)}")
+    out = np.zeros((n, dim))
+    for j, base in enumerate(_PRIMES[:dim]):
+        for i in range(n):
+            k, f, x = i + skip, 1.0, 0.0
+            while k > 0:
+                f /= base
+                x += f * (k % base)
+                k //= base
+            out[i, j] = x
+    return out
+
+
+def _interval(problem: FitProblem, name: str) -> tuple[float, float, bool]:
+    """(lo, hi, uniform in log) of the fit's reparametrisation of the scalar ``name``."""
+    m = problem.param.model
+    if name in ("eta", "eta_A"):
+        return m.eta_bounds.lo, m.eta_bounds.hi, False
+    if name == "eta_B":
+        return ETA_B_BOUNDS[0], ETA_B_BOUNDS[1], False
+    b = getattr(m, f"{name}_bounds")
+    return b.lo, b.hi, name == "m_ref"
+
+
+def design_box(problem: FitProblem) -> tuple[list[str], np.ndarray, np.ndarray]:
+    """(free scalar names, lower and upper corner in their unconstrained coordinates) of the design: the
+    :data:`DESIGN_BOX` of each free scalar, kept 1 % of the fit's interval inside its bounds."""
+    m = problem.param.model
+    names = [s for s in scalar_names(m) if s not in m.fixed]
+    lo_u, hi_u = [], []
+    for name in names:
+        lo, hi, in_log = _interval(problem, name)
+        a, b = DESIGN_BOX[name]
+        if in_log:
+            margin = 0.01 * math.log(hi / lo)
+            a = min(max(a, lo * math.exp(margin)), hi * math.exp(-margin))
+            b = max(min(b, hi * math.exp(-margin)), lo * math.exp(margin))
+            lo_u.append(float(log_unbounded(a, lo, hi)))
+            hi_u.append(float(log_unbounded(b, lo, hi)))
+        else:
+            margin = 0.01 * (hi - lo)
+            a = min(max(a, lo + margin), hi - margin)
+            b = max(min(b, hi - margin), lo + margin)
+            lo_u.append(float(unbounded(a, lo, hi)))
+            hi_u.append(float(unbounded(b, lo, hi)))
+    return names, np.asarray(lo_u), np.asarray(hi_u)
+
+
+def _physical(problem: FitProblem, name: str, u):
+    lo, hi, in_log = _interval(problem, name)
+    return log_bounded(u, lo, hi) if in_log else bounded(u, lo, hi)
+
+
+def _scalar_value(problem: FitProblem, values: dict[str, Array], name: str, default: float):
+    """The physical value of a scalar at a design point: the design's, else the fixed one, else ``default``."""
+    if name in values:
+        return values[name]
+    return problem.param.model.fixed.get(name, default)
+
+
+def _design_theta(problem: FitProblem, fit: FitOptions, y, template, names: list[str], u) -> Array:
+    """theta at one design point ``u`` (unconstrained scalars): the scalars set, the spectral blocks from the data
+    given them (:func:`spectral_start`), the instrument scales as in ``template`` (the data-driven start)."""
+    param = problem.param
+    values = {name: _physical(problem, name, u[i]) for i, name in enumerate(names)}
+    eta = _scalar_value(problem, values, "eta" if param.model.eta_model == "scalar" else "eta_A", fit.start_eta)
+    m_ref = _scalar_value(problem, values, "m_ref", fit.start_m_ref)
+    beta = _scalar_value(problem, values, "beta", 0.0)
+    a, t, _ = spectral_start(problem, fit, y, eta, m_ref, beta)
+    theta = template.at[param.slices["logit_albedo"]].set(a).at[param.slices["log_sigma_s"]].set(t)
+    for i, name in enumerate(names):
+        theta = theta.at[param.slices[name]].set(u[i])
+    return theta
+
+
+def profile_solver(problem: FitProblem, steps: int, profile_steps: int = 0) -> Callable:
+    """Short Levenberg--Marquardt solves in a fixed loop (static shapes, for vmap over design points): the first
+    ``profile_steps`` iterations move the spectral blocks only, the scalars held fixed (the profile, variable
+    projection solved iteratively), the remaining ``steps - profile_steps`` move every parameter. Marquardt's
+    diagonal scaling; a step is taken only where it lowers the cost, the damping divided by 3 after a taken step
+    and multiplied by 5 after a refused one.
+
+    Arguments:
+        problem: the prepared problem; steps: the number of iterations; profile_steps: how many of them hold the
+            scalars fixed.
+
+    Returns:
+        ``run(theta, y, w) -> (theta, cost)``, cost = 1/2 |r|^2 at the end.
+    """
+    jacobian = structured_jacobian(problem, dense=steps > profile_steps)
+    n_spec = problem.param.slices["log_sigma_s"].stop  # the spectral blocks come first in theta
+    scalar = jnp.arange(problem.param.size) >= n_spec
+
+    def cost(theta, y, w):
+        r = problem.residuals(theta, y, w)
+        c = 0.5 * jnp.sum(r * r)
+        return jnp.where(jnp.isfinite(c), c, jnp.inf)
+
+    def step(carry, i, y, w):
+        theta, c, lam = carry
+        r = problem.residuals(theta, y, w)
+        jac = jacobian(theta, y, w)
+        free = ~scalar | (i >= profile_steps) if steps > profile_steps else ~scalar[:n_spec]
+        jac = jnp.where(free[None, :], jac, 0.0)
+        g = jac.T @ r
+        h = jac.T @ jac
+        d = jnp.diag(h)
+        d = jnp.where(free, d + 1e-12 * jnp.max(d), 1.0)  # a held parameter: a unit diagonal, a zero gradient
+        delta = -jnp.linalg.solve(h + jnp.diag(lam * d) + jnp.diag(jnp.where(free, 0.0, 1.0)), g)
+        delta = jnp.where(jnp.isfinite(delta), delta, 0.0)
+        trial = theta.at[: delta.size].add(delta)
+        ct = cost(trial, y, w)
+        ok = ct < c
+        return (jnp.where(ok, trial, theta), jnp.where(ok, ct, c), jnp.where(ok, lam / 3.0, lam * 5.0)), None
+
+    def run(theta, y, w):
+        init = (theta, cost(theta, y, w), jnp.asarray(1e-2, theta.dtype))
+        (theta, c, _), _ = jax.lax.scan(lambda s, i: step(s, i, y, w), init, jnp.arange(steps))
+        return theta, c
+
+    return run
+
+
+def global_starts(
+    problem: FitProblem, fit: FitOptions, y: Float[Array, "n_meas n_wl"], w: Float[Array, "n_meas n_wl"]
+) -> tuple[Float[Array, "keep n"], Float[Array, " points"], Float[Array, "points n"]]:
+    """The global search (traced, inside the solve's program; see the module docstring).
+
+    Arguments:
+        problem: the prepared problem; fit: the fit options (``fit.global_search``).
+        y, w: the data and weights on the fit grid, (n_meas, n_wl).
+
+    Returns:
+        (the ``keep`` thetas of lowest cost after the short solves, lowest first; every design point's cost
+        after its short solve; every design point's theta after it).
+    """
+    gs = fit.global_search
+    names, lo, hi = design_box(problem)
+    template = start_theta(problem, fit, y)
+    u = lo + (hi - lo) * halton(gs.points, max(len(names), 1))[:, : len(names)]
+    run = profile_solver(problem, gs.steps, gs.profile_steps)
+
+    def one(ui):
+        theta = _design_theta(problem, fit, y, template, names, ui)
+        return run(theta, y, w)
+
+    thetas, costs = jax.vmap(one)(jnp.asarray(u, y.dtype))
+    order = jnp.argsort(costs)[: gs.keep]
+    return thetas[order], costs, thetas
