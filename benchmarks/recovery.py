@@ -36,8 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks import recovery_box as box
-from benchmarks import recovery_metrics as rm
+from benchmarks import recovery_box as box, recovery_metrics as rm
 from benchmarks.recovery_report import console_table, markdown, plot, summarise
 from naraehon_fit.errors import FitFailed
 from naraehon_fit.fit import fit_pigment
@@ -106,9 +105,7 @@ def run_case(case: box.Case, clean=None) -> dict[str, Any]:
         row.update(rm.fit_metrics(result, y_clean, truth_q, cost_truth if cost_truth is not None else float("nan")))
         row["cost_truth"] = cost_truth
     row["miss"] = result is None or rm.missed(row, case.noisy)
-    row["false_converged"] = (
-        result is not None and not case.noisy and max(row["rel_rms"]) > rm.RMS_CONVERGED_MAX
-    )
+    row["false_converged"] = result is not None and not case.noisy and max(row["rel_rms"]) > rm.RMS_CONVERGED_MAX
     row["cause"] = _cause(row, case.noisy) if row["miss"] else None
     return row
 
@@ -177,7 +174,13 @@ def run_battery(plan, seed: int, workers: int, cache_dir: str) -> list[dict[str,
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     total = 2 * sum(k for _, k in plan)
-    cols = (TextColumn("recovery"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TextColumn("{task.fields[last]}"))
+    cols = (
+        TextColumn("recovery"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TextColumn("{task.fields[last]}"),
+    )
     rows: list[dict[str, Any]] = []
     with Progress(*cols, console=Console(stderr=True), transient=False) as bar:
         task = bar.add_task("fits", total=total, last="")
@@ -208,7 +211,7 @@ def _write_json(path: pathlib.Path, payload: dict[str, Any]) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m benchmarks.recovery", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.recovery", description=(__doc__ or "").splitlines()[0])
     ap.add_argument("--n", type=int, default=200, help="number of truths (default %(default)s)")
     ap.add_argument("--truths-per-shape", type=int, default=5, help="truths sharing one compiled program")
     ap.add_argument("--seed", type=int, default=0)

@@ -36,15 +36,13 @@ std 0.003 y of the noise-free spectrum, so that both fit the same program.
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 from typing import Any
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
-from naraehon_fit.fit.options import FitOptions, ModelOptions
+from naraehon_fit.fit.options import FitOptions, ModelOptions, WavelengthGrid
 from naraehon_fit.physics.geometry import Geometry
 from naraehon_fit.physics.grains import get_law, law_names
 from naraehon_fit.physics.pigment import PigmentParameters, predict_spectrum
@@ -92,7 +90,8 @@ SPECTRUM_RANGE = (0.002, 1.2)
 DARKENING_MAX_SPAN = 8.0  # largest d_max / d_min of a series under a law acting on the darkening
 MAX_ATTEMPTS = 500
 GEOMETRY_KINDS = ("45/0 spot", "0/45 spot", "30/0 spot", "multi-angle spot", "45/0 wide", "hemispherical 8 wide")
-RHO_DT = "auto"  # the generator's rho_dt: the shipped table where it holds (within 1e-8 of the quadrature)
+# the generator's rho_dt: the shipped table where every angle allows (within 1e-8 of its quadrature), quicker
+RHO_DT = "auto"
 SIGMA_A_SHAPES = ("flat", "edge", "band")
 
 
@@ -138,7 +137,7 @@ class Shape:
 
     def fit_options(self) -> FitOptions:
         """The fit's options: the grid only (default settings)."""
-        return FitOptions(wavelength_nm={"start": 400.0, "stop": 700.0, "step": self.step_nm})
+        return FitOptions(wavelength_nm=WavelengthGrid(start=400.0, stop=700.0, step=self.step_nm))
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -254,26 +253,18 @@ def pigment_parameters(truth: Truth, wl: np.ndarray) -> PigmentParameters:
     )
 
 
-@functools.lru_cache(maxsize=4)
-def _spectra_program(shape: Shape):
-    """One jitted program per shape: PigmentParameters -> every spectrum of the shape, (n_meas, n_wl); rho_dt by
-    ``RHO_DT`` (``auto``: the shipped table where every angle allows, within 1e-8 of its quadrature; far quicker
-    to compile, and a redrawn truth then costs milliseconds)."""
-
-    def every(p: PigmentParameters):
-        rows = [predict_spectrum(p, g, d, shape.law, rho_dt_method=RHO_DT) for g in shape.geometries for d in shape.sizes_um]
-        return jnp.stack(rows)
-
-    return jax.jit(every)
-
-
 def spectra(truth: Truth) -> list[tuple[Geometry, float, np.ndarray]]:
     """(geometry, grain size µm, noise-free reflectance factor on the grid) of every measurement of the truth:
     every grain under every geometry of its shape."""
     shape = truth.shape
-    ys = np.asarray(_spectra_program(shape)(pigment_parameters(truth, shape.wavelength_nm)), dtype=np.float64)
-    pairs = [(g, d) for g in shape.geometries for d in shape.sizes_um]
-    return [(g, d, ys[i]) for i, (g, d) in enumerate(pairs)]
+    p = pigment_parameters(truth, shape.wavelength_nm)
+    out = []
+    for g in shape.geometries:  # eagerly, all sizes at once (a column): cheaper than compiling per shape
+        d = jnp.asarray(shape.sizes_um)[:, None]
+        ys = np.asarray(predict_spectrum(p, g, d, shape.law, rho_dt_method=RHO_DT), dtype=np.float64)
+        ys = np.broadcast_to(ys, (len(shape.sizes_um), shape.wavelength_nm.size))
+        out += [(g, float(di), ys[i].copy()) for i, di in enumerate(shape.sizes_um)]
+    return out
 
 
 def draw_truth(shape: Shape, index: int, seed: int) -> Truth:

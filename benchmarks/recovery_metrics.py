@@ -62,9 +62,7 @@ def truth_theta(problem: FitProblem, truth_q: dict[str, np.ndarray]) -> np.ndarr
     """The truth projected into the fit's unconstrained coordinates (module docstring)."""
     param = problem.param
     scalars = {name: float(truth_q[name]) for name in scalar_names(param.model) if name in truth_q}
-    return param.theta_from_physical(
-        truth_q["albedo"], truth_q["sigma_s_prime"], scalars, np.ones(param.n_scales)
-    )
+    return param.theta_from_physical(truth_q["albedo"], truth_q["sigma_s_prime"], scalars, np.ones(param.n_scales))
 
 
 def truth_cost(problem: FitProblem, truth_q: dict[str, np.ndarray]) -> tuple[float, np.ndarray]:

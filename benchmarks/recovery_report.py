@@ -11,8 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks import recovery_box as box
-from benchmarks import recovery_metrics as rm
+from benchmarks import recovery_box as box, recovery_metrics as rm
 
 __all__ = ["chi2_window_probability", "console_table", "coverage", "markdown", "plot", "summarise"]
 
@@ -198,17 +197,23 @@ def _settings_lines(s: dict[str, Any]) -> list[str]:
     st, tm = s["settings"], s["timing"]
     fit_t = tm["fit_s_median_p10_p90"]
     traced, cached = tm["traced_fit_s_median_p10_p90"], tm["cached_fit_s_median_p10_p90"]
-    fmt = lambda q: "n/a" if q is None else f"{q[0]:.2f} s (p10 {q[1]:.2f}, p90 {q[2]:.2f})"  # noqa: E731
-    return [
+
+    def fmt(q):
+        return "n/a" if q is None else f"{q[0]:.2f} s (p10 {q[1]:.2f}, p90 {q[2]:.2f})"
+
+    load = "/".join(f"{x:.1f}" for x in tm["load_average_end"])
+    first = (
         f"{st['n']} truths (seed {st['seed']}) in shapes of {st['truths_per_shape']}, each fitted noise-free and with "
         f"{100 * box.NOISE_REL:g} % noise: {tm['fits']} fits of `fit_pigment` with default settings on a 400-700 nm "
         f"grid in {st['step']:g} nm steps, {st['workers']} worker process(es), on {tm['cpus']} logical cores "
-        f"shared with other work (load average at the end {'/'.join(f'{x:.1f}' for x in tm['load_average_end'])}).",
-        "",
+        f"shared with other work (load average at the end {load})."
+    )
+    second = (
         f"Wall time {tm['wall_s']:.0f} s ({tm['wall_s'] / 60:.1f} min). Per fit: {fmt(fit_t)}; the first fit of a "
         f"shape (traced and compiled, {tm['n_traced']} fits) {fmt(traced)}; the others (program from the cache, "
-        f"{tm['n_cached']}) {fmt(cached)}.",
-    ]
+        f"{tm['n_cached']}) {fmt(cached)}."
+    )
+    return [first, "", second]
 
 
 def markdown(s: dict[str, Any], rows: list[dict[str, Any]], out: pathlib.Path, png: pathlib.Path | None) -> str:
@@ -230,7 +235,9 @@ def markdown(s: dict[str, Any], rows: list[dict[str, Any]], out: pathlib.Path, p
                 for k, v in s[key].items()
             ],
         )
-    causes = "; ".join(f"{k}: " + (", ".join(f"{c} {n}" for c, n in v.items()) or "none") for k, v in s["causes"].items())
+    causes = "; ".join(
+        f"{k}: " + (", ".join(f"{c} {n}" for c, n in v.items()) or "none") for k, v in s["causes"].items()
+    )
     lines += ["", f"Misses by cause: {causes}.", ""]
     misses = _miss_rows(rows)
     if misses:

@@ -91,6 +91,15 @@ REGISTRY: tuple[Module, ...] = (
     ),
     Module("export", "export", "benchmarks.bench_export"),
     Module(
+        "recovery",
+        "recovery",
+        "benchmarks.recovery",
+        args=("--n", "200"),
+        quick=("--quick",),
+        runs_flag=None,
+        timeout_s=3600.0,
+    ),
+    Module(
         "stress",
         "stress",
         "benchmarks.stress",

@@ -318,6 +318,7 @@ def cross_validate(
     fit = fit or FitOptions()
     problem = prepare(measurements, model, fit)
     scheme, folds = fold_plan(problem.d_um, k=k)
+    _fold_options(model, fit, problem.param.d_ref_um)  # its input errors before any fit
     if reference is None:
         if progress is not None:
             progress("cross-validation: fitting the whole series")

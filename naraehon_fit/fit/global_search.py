@@ -31,7 +31,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from naraehon_fit.fit.jacobian import structured_jacobian
+from naraehon_fit.fit.jacobian import residuals_and_jacobian
 from naraehon_fit.fit.options import FitOptions
 from naraehon_fit.fit.parametrisation import ETA_B_BOUNDS, scalar_names
 from naraehon_fit.fit.problem import FitProblem
@@ -125,7 +125,8 @@ def _scalar_value(problem: FitProblem, values: dict[str, Array], name: str, defa
     """The physical value of a scalar at a design point: the design's, else the fixed one, else ``default``."""
     if name in values:
         return values[name]
-    return problem.param.model.fixed.get(name, default)
+    fixed: dict[str, float] = dict(problem.param.model.fixed)
+    return fixed.get(name, default)
 
 
 def _design_theta(problem: FitProblem, fit: FitOptions, y, template, names: list[str], u) -> Array:
@@ -157,36 +158,35 @@ def profile_solver(problem: FitProblem, steps: int, profile_steps: int = 0) -> C
     Returns:
         ``run(theta, y, w) -> (theta, cost)``, cost = 1/2 |r|^2 at the end.
     """
-    jacobian = structured_jacobian(problem, dense=steps > profile_steps)
+    both = residuals_and_jacobian(problem, dense=steps > profile_steps)
     n_spec = problem.param.slices["log_sigma_s"].stop  # the spectral blocks come first in theta
-    scalar = jnp.arange(problem.param.size) >= n_spec
 
-    def cost(theta, y, w):
-        r = problem.residuals(theta, y, w)
+    def evaluate(theta, y, w):
+        r, jac = both(theta, y, w)
         c = 0.5 * jnp.sum(r * r)
-        return jnp.where(jnp.isfinite(c), c, jnp.inf)
+        return r, jac, jnp.where(jnp.isfinite(c), c, jnp.inf)
 
     def step(carry, i, y, w):
-        theta, c, lam = carry
-        r = problem.residuals(theta, y, w)
-        jac = jacobian(theta, y, w)
-        free = ~scalar | (i >= profile_steps) if steps > profile_steps else ~scalar[:n_spec]
-        jac = jnp.where(free[None, :], jac, 0.0)
-        g = jac.T @ r
-        h = jac.T @ jac
+        # The residuals and Jacobian travel with the point (one batched JVP per step, at the trial point).
+        theta, r, jac, c, lam = carry
+        n = jac.shape[1]
+        free = (jnp.arange(n) < n_spec) | (i >= profile_steps)
+        jf = jnp.where(free[None, :], jac, 0.0)
+        h = jf.T @ jf
         d = jnp.diag(h)
-        d = jnp.where(free, d + 1e-12 * jnp.max(d), 1.0)  # a held parameter: a unit diagonal, a zero gradient
-        delta = -jnp.linalg.solve(h + jnp.diag(lam * d) + jnp.diag(jnp.where(free, 0.0, 1.0)), g)
+        d = jnp.where(free, d + 1e-12 * jnp.max(d) + 1e-300, 1.0)  # a held parameter: unit diagonal, no gradient
+        delta = -jnp.linalg.solve(h + jnp.diag(jnp.where(free, lam * d, 1.0)), jf.T @ r)
         delta = jnp.where(jnp.isfinite(delta), delta, 0.0)
-        trial = theta.at[: delta.size].add(delta)
-        ct = cost(trial, y, w)
+        trial = theta.at[:n].add(delta)
+        rt, jt, ct = evaluate(trial, y, w)
         ok = ct < c
-        return (jnp.where(ok, trial, theta), jnp.where(ok, ct, c), jnp.where(ok, lam / 3.0, lam * 5.0)), None
+        new = tuple(jnp.where(ok, a, b) for a, b in ((trial, theta), (rt, r), (jt, jac), (ct, c)))
+        return (*new, jnp.where(ok, lam / 3.0, lam * 5.0)), None
 
     def run(theta, y, w):
-        init = (theta, cost(theta, y, w), jnp.asarray(1e-2, theta.dtype))
-        (theta, c, _), _ = jax.lax.scan(lambda s, i: step(s, i, y, w), init, jnp.arange(steps))
-        return theta, c
+        init = (theta, *evaluate(theta, y, w), jnp.asarray(1e-2, theta.dtype))
+        out, _ = jax.lax.scan(lambda s, i: step(s, i, y, w), init, jnp.arange(steps))
+        return out[0], out[3]
 
     return run
 

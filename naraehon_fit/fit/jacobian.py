@@ -16,7 +16,7 @@ import numpy as np
 
 from naraehon_fit.fit.problem import FitProblem
 
-__all__ = ["residual_function", "structured_jacobian"]
+__all__ = ["residual_function", "residuals_and_jacobian", "structured_jacobian"]
 
 
 def residual_function(problem: FitProblem) -> tuple[Callable, Callable, Callable]:
@@ -41,57 +41,86 @@ def residual_function(problem: FitProblem) -> tuple[Callable, Callable, Callable
     def residuals(theta, y, w):
         return plain(theta, y, w)
 
+    both = residuals_and_jacobian(problem)
     jacobian = structured_jacobian(problem)
 
     @residuals.defjvp
     def _jvp(primals, tangents):
         theta, y, w = primals
         d_theta, d_y, d_w = tangents
-        jac = jacobian(theta, y, w)
-        r = plain(theta, y, w)
+        r, jac = both(theta, y, w)
         pred_minus_y = r / jnp.ravel(w)
         return r, jac @ d_theta - jnp.ravel(d_y * w) + pred_minus_y * jnp.ravel(d_w)
 
     return residuals, plain, jacobian
 
 
-def structured_jacobian(problem: FitProblem, dense: bool = True) -> Callable:
-    """The Jacobian of the weighted residuals with their structure used: the spectrum at lambda depends on the
-    spectral values at lambda only, so their block is diagonal per wavelength (one JVP each for alpha' and
-    sigma_s'), and only the few scalar parameters get a dense column (jax.jacfwd). ``dense=False``: the columns
-    of the spectral blocks only (the profile solve of :mod:`naraehon_fit.fit.global_search`)."""
+def residuals_and_jacobian(problem: FitProblem, dense: bool = True) -> Callable:
+    """The weighted residuals and their Jacobian in one batched JVP, with their structure used.
+
+    The spectrum at lambda depends on the spectral values at lambda only, so a tangent of ones in the
+    per-wavelength logit alpha' (or log sigma_s') gives the whole diagonal of that block; the few scalars get a
+    unit tangent each. All 2 + n_scalar tangents go through one ``jax.vmap`` of ``jax.jvp`` (the model's primal
+    evaluated once), and the block columns are multiplied by the B-spline bases where there are any.
+
+    Arguments:
+        problem: the prepared problem.
+        dense: include the columns of the parameters after the spectral blocks (scalars, scales); False gives
+            the spectral blocks' columns only.
+
+    Returns:
+        ``both(theta, y, w) -> (r, jac)``: r = (model - y) w flattened (n_data,), jac (n_data, n) (or the
+        spectral blocks' columns only).
+    """
     param = problem.param
     n_wl = problem.wavelength_nm.size
     sa, st = param.slices["logit_albedo"], param.slices["log_sigma_s"]
     assert sa.start == 0 and st.start == sa.stop, "theta layout: spectral blocks first"
     rest = np.arange(st.stop, param.size if dense else st.stop)
+    n_dir = 2 + rest.size
+    t_a = np.zeros((n_dir, n_wl))
+    t_a[0] = 1.0
+    t_s = np.zeros((n_dir, n_wl))
+    t_s[1] = 1.0
+    t_u = np.zeros((n_dir, rest.size))
+    t_u[2:] = np.eye(rest.size)
+
+    def both(theta, y, w):
+        dt = theta.dtype
+        spec = param.spectral_values(theta)
+        idx = jnp.asarray(rest, dtype=int)
+
+        def pred(a_wl, s_wl, u):
+            return problem.predict_all(theta.at[idx].set(u), (a_wl, s_wl))
+
+        def jvp(ta, ts, tu):
+            return jax.jvp(pred, (spec[0], spec[1], theta[idx]), (ta, ts, tu))
+
+        p, dp = jax.vmap(jvp, out_axes=(None, 0))(jnp.asarray(t_a, dt), jnp.asarray(t_s, dt), jnp.asarray(t_u, dt))
+        w2 = jnp.reshape(w, p.shape)
+        r = ((p - y) * w2).ravel()
+        dp = dp * w2[None]
+        eye = jnp.eye(n_wl, dtype=dt)
+        ja = (dp[0][:, :, None] * eye[None]).reshape(-1, n_wl)
+        js = (dp[1][:, :, None] * eye[None]).reshape(-1, n_wl)
+        if param.basis is not None:
+            ja = ja @ jnp.asarray(param.basis, dt)
+        if param.basis_s is not None:
+            js = js @ jnp.asarray(param.basis_s, dt)
+        cols = [ja, js]  # theta is laid out [logit_albedo, log_sigma_s, scalars..., scales...]
+        if rest.size:
+            cols.append(jnp.reshape(dp[2:], (rest.size, -1)).T)
+        return r, jnp.concatenate(cols, axis=1)
+
+    return both
+
+
+def structured_jacobian(problem: FitProblem, dense: bool = True) -> Callable:
+    """The Jacobian of the weighted residuals, (theta, y, w) -> (n_data, n), from
+    :func:`residuals_and_jacobian` (``dense=False``: the spectral blocks' columns only)."""
+    both = residuals_and_jacobian(problem, dense)
 
     def jacobian(theta, y, w):
-        spec = param.spectral_values(theta)
-        wflat = jnp.reshape(w, (-1, n_wl))
-
-        def pred_spec(a_wl, t_wl):
-            return problem.predict_all(theta, (a_wl, t_wl)) * wflat
-
-        ones = jnp.ones_like(spec[0])
-        zeros = jnp.zeros_like(spec[0])
-        _, da = jax.jvp(pred_spec, spec, (ones, zeros))
-        _, dt = jax.jvp(pred_spec, spec, (zeros, ones))
-        eye = jnp.eye(n_wl, dtype=theta.dtype)
-        ja = (da[:, :, None] * eye[None]).reshape(-1, n_wl)
-        jt = (dt[:, :, None] * eye[None]).reshape(-1, n_wl)
-        if param.basis is not None:
-            ja = ja @ jnp.asarray(param.basis, theta.dtype)
-        if param.basis_s is not None:
-            jt = jt @ jnp.asarray(param.basis_s, theta.dtype)
-        cols = [ja, jt]  # theta is laid out [logit_albedo, log_sigma_s, scalars..., scales...]
-        if rest.size:
-
-            def pred_rest(u):
-                th = theta.at[jnp.asarray(rest)].set(u)
-                return (problem.predict_all(th, spec) * wflat).ravel()
-
-            cols.append(jax.jacfwd(pred_rest)(theta[jnp.asarray(rest)]))
-        return jnp.concatenate(cols, axis=1)
+        return both(theta, y, w)[1]
 
     return jacobian

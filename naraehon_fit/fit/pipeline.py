@@ -128,7 +128,7 @@ def _solver_report(
         runs=runs,
         best=out.best,
         solvers_run=tuple(s.name for s in selected_solvers(fit)),
-        starts=fit.multistart,
+        starts=len({run.start for run in runs}),
         jacobian="forward-mode (jax.jacfwd)",
         rho_dt=problem.rho_dt_method,
         rtol=fit.rtol,
@@ -140,7 +140,21 @@ def _solver_report(
         rcond=fit.rcond,
         n_parameters=problem.param.size,
         n_data=problem.n_data,
+        global_search=_search_report(fit, out),
     )
+
+
+def _search_report(fit: FitOptions, out: SolveOutput) -> dict[str, Any] | None:
+    """The solver report's ``global_search`` entry (None where the search was off)."""
+    gs = fit.global_search
+    if not gs.points:
+        return None
+    costs = np.asarray(out.profile_costs)
+    return {
+        **gs.model_dump(),
+        "best_design_cost": float(np.min(costs)) if costs.size else None,
+        "kept": [int(i) for i in np.argsort(costs, kind="stable")[: gs.keep]],
+    }
 
 
 def _pigment_parameters(quantities: dict[str, Quantity], d_ref_um: float) -> PigmentParameters:

@@ -121,6 +121,10 @@ class SolverReport:
         jacobian, rho_dt, rtol, atol, max_steps, stationary_tol: the settings (rho_dt: its method).
         program_cache: ``hit``, ``stored`` or ``off``.
         rank: the rank of the Jacobian at the solution under ``rcond``; n_parameters, n_data: its shape.
+        global_search: what the global search did (``points``, ``keep``, ``steps``, ``profile_steps``,
+            ``best_design_cost``: the lowest cost of its short solves, ``kept``: the design points that started
+            full solves), or None where it was off.
+        lowest_cost_checked: every point tried (runs, design points) was checked against the best run's cost.
     """
 
     runs: tuple[RunReport, ...]
@@ -138,6 +142,8 @@ class SolverReport:
     rcond: float
     n_parameters: int
     n_data: int
+    global_search: dict[str, Any] | None = None
+    lowest_cost_checked: bool = True
 
     @property
     def best_run(self) -> RunReport:
@@ -198,6 +204,8 @@ class SolverReport:
             "rcond": self.rcond,
             "n_parameters": self.n_parameters,
             "n_data": self.n_data,
+            "global_search": self.global_search,
+            "lowest_cost_checked": self.lowest_cost_checked,
         }
 
 

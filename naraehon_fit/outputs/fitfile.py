@@ -168,6 +168,8 @@ class FitDocument(_Section):
     timings: dict[str, Any] = {}
     provenance: Provenance = Provenance()
     notes: list[str] = []
+    #: one line per parameter that ended at a bound where no physical limit lies (FitResult.warnings)
+    warnings: list[str] = []
 
 
 # --- reading -------------------------------------------------------------------------------------------------
@@ -450,6 +452,7 @@ def fit_document(
         "spectra": _spectrum_entries(result, delta_e),
         "statistics": _statistics(result, delta_e),
         "solver": result.solver,
+        "warnings": list(getattr(result, "warnings", ())),
         "identifiability": _identifiability(result),
         "law_comparison": list(comparison) if comparison else None,
         "cross_validation": cross_validation,

@@ -87,6 +87,8 @@ def _floats(g: h5py.Group, name: str, shape: tuple[int, ...], rows: int | None) 
     ok = ok and (d.shape == shape if rows is None else d.shape[1:] == shape and d.shape[0] >= rows)
     if not ok:
         raise DamagedChain(f"dataset {name!r} is {d.dtype} of shape {d.shape}, expected floats of shape {want}")
+    if rows is not None and (d.chunks is None or d.maxshape[0] is not None):
+        raise DamagedChain(f"dataset {name!r} cannot grow (not chunked with an unlimited first axis)")
     a = np.asarray(d[()] if rows is None else d[:rows], dtype=np.float64)
     if not np.all(np.abs(a) <= _MAX_ABS):
         raise DamagedChain(f"dataset {name!r} holds values that are not finite or beyond +-{_MAX_ABS:g}")
@@ -178,7 +180,7 @@ class CheckpointBackend(emcee.backends.Backend):
         assert self.path is not None
 
         def fill(tmp: str) -> None:
-            with h5py.File(tmp, "w", libver="latest") as f:  # checksummed metadata
+            with h5py.File(tmp, "w") as f:  # (not libver="latest": its open-for-write flag outlives a SIGKILL)
                 g = f.create_group(_GROUP)
                 g.attrs["version"] = emcee.__version__
                 g.attrs["nwalkers"] = self.nwalkers
@@ -205,7 +207,7 @@ class CheckpointBackend(emcee.backends.Backend):
         if self.path is None or self._stored == self.iteration:
             return
         if self._file is None:
-            self._file = h5py.File(self.path, "a", libver="latest")
+            self._file = h5py.File(self.path, "a")
         a, b = self._stored, self.iteration
         g, chain, log_prob = _group(self._file), _dataset(self._file, "chain"), _dataset(self._file, "log_prob")
         chain.resize(b, axis=0)

@@ -12,7 +12,9 @@ the command line turns it on, see :mod:`naraehon_fit.startup.jax_cache`); its fi
 folder inside that directory. A program is keyed by everything that goes into it: the caller's description of
 the problem (its static structure and constants), the shapes and dtypes of the arguments, the source of this
 package and its data tables, the versions of jax, jaxlib, optimistix, equinox and lineax, the x64 flag and the
-backend. A change to any of them is a new key; a file that cannot be read back is ignored and replaced.
+backend. A change to any of them is a new key. Each file begins with a magic and the SHA-256 of the program
+after it: a file that is truncated, overwritten or cannot be deserialised is removed with a
+:class:`~naraehon_fit.startup.jax_cache.CacheWarning`, and the program traced and stored again.
 Files are written atomically (temporary file, then rename); beyond ``MAX_PROGRAMS`` files the least recently
 used are removed.
 """
@@ -23,6 +25,7 @@ import functools
 import hashlib
 import importlib.metadata
 import pathlib
+import warnings
 from collections.abc import Callable, Iterable
 from typing import Any
 
@@ -30,11 +33,27 @@ import jax
 from jax import export
 
 from naraehon_fit.files import write_bytes_atomic
+from naraehon_fit.startup.jax_cache import CacheWarning
 
 _PACKAGE = pathlib.Path(__file__).resolve().parents[1]  # naraehon_fit/
 _DEPENDENCIES = ("jax", "jaxlib", "optimistix", "equinox", "lineax")
 SUBDIR = "naraehon_fit_programs"
 MAX_PROGRAMS = 64  # the most recently used programs kept (each ~0.5 MB for the gunjo fit)
+_MAGIC = b"naraehon_fit program 1\n"  # then the SHA-256 (32 bytes) of the serialised program, then the program
+
+
+def _pack(program: bytes) -> bytes:
+    """The file's bytes: magic, digest, program."""
+    return _MAGIC + hashlib.sha256(program).digest() + program
+
+
+def _unpack(data: bytes) -> bytes:
+    """The program of a file's bytes; ValueError when the magic or the digest does not match (a damaged file)."""
+    n = len(_MAGIC)
+    program = data[n + 32 :]
+    if not data.startswith(_MAGIC) or hashlib.sha256(program).digest() != data[n : n + 32]:
+        raise ValueError("not a program file of this package, or truncated or overwritten")
+    return program
 
 
 def program_cache_dir() -> pathlib.Path | None:
@@ -120,18 +139,21 @@ def call_cached(
     path = where / f"{program_key(parts, args)}.jaxexport"
     if path.exists():
         try:
-            exported = export.deserialize(bytearray(path.read_bytes()))
+            exported = export.deserialize(bytearray(_unpack(path.read_bytes())))
             out = jax.jit(exported.call)(*args)
             info["program_cache"] = "hit"
             _touch(path)
             return out
-        except Exception:  # noqa: BLE001 - a truncated or incompatible file: trace again and replace it
+        except FileNotFoundError:  # removed meanwhile by another process's prune
+            pass
+        except Exception as e:  # noqa: BLE001 - a truncated or incompatible file: trace again and replace it
             path.unlink(missing_ok=True)
+            warnings.warn(f"program cache: removed the damaged entry {path} ({e}); tracing again", CacheWarning)
     # The program is only ever read back by this installation (the key holds every version), so the custom
     # calls' cross-version compatibility that jax.export checks for does not matter here.
     exported = export.export(make(), disabled_checks=[export.DisabledSafetyCheck.custom_call("ALL")])(*args)
     try:
-        write_bytes_atomic(path, bytes(exported.serialize()))
+        write_bytes_atomic(path, _pack(bytes(exported.serialize())))
         info["program_cache"] = "stored"
         _prune(where)
     except (OSError, ImportError) as e:  # pragma: no cover - a read-only cache must not stop a fit

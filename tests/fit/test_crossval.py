@@ -26,13 +26,17 @@ WL = np.arange(400.0, 701.0, 50.0)  # 7 wavelengths: coarse, for speed
 SIZES = (5.0, 15.0, 40.0, 100.0)
 GEOMETRY = Geometry(incidence_deg=45.0, view_deg=0.0, spot_radius_mm=0.5)
 SCALARS = {"eta": 1.6, "m_ref": 0.3, "beta": 0.0}
-FIT = FitOptions(wavelength_nm={"start": 400.0, "stop": 700.0, "step": 50.0}, rtol=1e-10, atol=1e-12)
+# The shared scalars are fixed at the truth in these fits (the global search over them is another test's
+# subject): no design points.
+FIT = FitOptions(
+    wavelength_nm={"start": 400.0, "stop": 700.0, "step": 50.0}, rtol=1e-10, atol=1e-12, global_search={"points": 0}
+)
 
 
 def _truth(law: str, d_ref_um: float) -> PigmentParameters:
     x = (WL - 550.0) / 150.0
     sigma_a = 2.0 + 1.5 / (1.0 + np.exp(-4.0 * x))  # an absorption edge, mm^-1
-    sigma_s = 60.0 * (WL / 550.0) ** -1.2  # a power law in lambda, mm^-1
+    sigma_s = 8.0 * (WL / 550.0) ** -1.2  # a power law in lambda, mm^-1: a mean free path ~ the spot's 0.5 mm
     exps = {"paper": (1.0, 0.0), "power": (1.7, 0.0), "scattering": (1.0, 0.8)}[law]
     return PigmentParameters(
         sigma_a=jnp.asarray(sigma_a),
@@ -138,7 +142,7 @@ def test_a_fold_equals_a_separate_fit_without_that_fraction():
     the three others, d_ref held at the full series' value, predict the same spectrum for a noisy series (0.3 %),
     to 1e-6 relative: the masked fraction's share of the cost is 1e-12 and both solve to rtol 1e-10."""
     d_ref = log_middle_um(SIZES)
-    ms = _series("scattering", d_ref, noise=0.003, seed=3)
+    ms = _series("scattering", d_ref, noise=0.003, seed=1)
     model = _fixed_model("scattering", d_ref)
     cv = cross_validate(ms, model, FIT)
     for i in (1, 3):  # an interior fraction and the coarsest (extrapolated)

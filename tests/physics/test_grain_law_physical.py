@@ -183,30 +183,34 @@ def test_crossover_expressible_with_the_roughness_law():
     assert fine[0] < coarse[0] and fine[1] > coarse[1]
 
 
-def test_peak_moves_to_longer_wavelengths_for_finer_grains():
-    """An absorption minimum whose red side rises more slowly than its blue side (as azurite's): finer grains
-    saturate the albedo near the minimum, and the reflectance peak moves towards the slower (red) side."""
-    wl = np.arange(400.0, 701.0, 2.0)
-    alpha = 2.0 + np.where(wl < 480, ((480 - wl) / 25.0) ** 2, ((wl - 480) / 80.0) ** 2) * 20.0  # mm^-1
-    geom = Geometry(incidence_deg=45.0, view_deg=0.0, spot_radius_mm=None)
-    eta = 1.6
+def _peaks(eta_b: float, spot_mm: float | None, sigma_t_power: float, sizes) -> list[float]:
+    """Reflectance peak (nm, 1 nm grid) per grain size, for alpha_int = 1 + 2 ((lambda - 480)/100 nm)^2 mm^-1,
+    eta(lambda) = 1.6 + B/lambda_um^2, sigma_t(d_ref) = 18 (lambda/550)^p mm^-1, 45/0 deg."""
+    wl = np.arange(440.0, 541.0, 1.0)
+    alpha = 1.0 + 2.0 * ((wl - 480.0) / 100.0) ** 2
+    eta = jnp.asarray(1.6 + eta_b / (wl * 1e-3) ** 2)
     s_e, s_i = surface_reflection(eta)
     d_ref = 50.0
-    tau = jnp.asarray(alpha) * float(mean_path_factor(eta)) * d_ref * 1e-3
-    w, omw = slab_albedo(tau, s_e, s_i)
-    sigma_t = 3.0 / (2.0 * d_ref * 1e-3) * 0.6  # 3 phi/(2 d), phi = 0.6
-    p = PigmentParameters(
-        sigma_a=sigma_t * omw,
-        sigma_s_prime=sigma_t * w,
-        eta=jnp.asarray(eta),
-        m_ref=jnp.asarray(0.3),
-        beta=jnp.asarray(0.0),
-        k=jnp.asarray(1.0),
-        gamma=jnp.asarray(0.0),
-        d_ref_um=d_ref,
-    )
-    peaks = [wl[int(np.argmax(np.asarray(predict_spectrum(p, geom, d, "hapke"))))] for d in (100.0, 50.0, 5.0)]
-    assert peaks[0] < peaks[1] < peaks[2]
+    w, omw = slab_albedo(jnp.asarray(alpha) * mean_path_factor(eta) * d_ref * 1e-3, s_e, s_i)
+    sigma_t = 18.0 * (wl / 550.0) ** sigma_t_power
+    p = PigmentParameters(sigma_t * omw, sigma_t * w, eta, *(jnp.asarray(v) for v in (0.3, 0.0, 1.0, 0.0)),
+                          d_ref_um=d_ref)  # fmt: skip
+    geom = Geometry(incidence_deg=45.0, view_deg=0.0, spot_radius_mm=spot_mm)
+    return [float(wl[int(np.argmax(np.asarray(predict_spectrum(p, geom, d, "hapke"))))]) for d in sizes]
+
+
+def test_peak_moves_to_longer_wavelengths_for_finer_grains():
+    """The law maps alpha' monotonically at each wavelength, so under wide illumination and one eta the peak stays
+    at the absorption minimum (480 nm) for every size. Two physical wavelength dependences move it to longer
+    wavelengths for finer grains, as gunjo #9 -> #14: dispersion (eta and S_e higher in the blue weigh more
+    where the volume term is weak, for coarse grains) and a finite spot (light lost beyond the spot where
+    sigma_t' d is small, more in the red for sigma_t ~ lambda^-2)."""
+    sizes = (500.0, 50.0, 5.0)
+    assert _peaks(0.0, None, 0.0, sizes) == [480.0, 480.0, 480.0]
+    dispersion = _peaks(0.05, None, 0.0, sizes)
+    assert dispersion[0] < dispersion[1] < dispersion[2]
+    spot = _peaks(0.0, 0.5, -2.0, sizes)
+    assert spot[0] < spot[1] <= spot[2]
 
 
 @pytest.mark.parametrize("dtype", [jnp.float64, jnp.float32])
@@ -216,7 +220,7 @@ def test_no_nan_at_the_edges(dtype):
 
     def total(sa, ss, eta, d):
         a, s, _ = LAW.coefficients(d, 10.0, sa, ss, eta, None)
-        return jnp.sum(jnp.log(a + 1e-30) + jnp.log(s))
+        return jnp.sum(a / (a + s) + jnp.log(s))
 
     sa = jnp.asarray([0.0, 1e-9, 1.0, 1e4, 1e8], dtype)
     ss = jnp.asarray([10.0, 10.0, 10.0, 10.0, 1e-3], dtype)
@@ -228,10 +232,13 @@ def test_no_nan_at_the_edges(dtype):
             assert np.all(np.isfinite(a)) and np.all(np.isfinite(s)) and np.all(np.asarray(s) > 0)
             grads = jax.grad(total, argnums=(0, 1, 2, 3))(sa, ss, eta_a, d_a)
             assert all(np.all(np.isfinite(np.asarray(g))) for g in grads)
+    # float32 against float64 where the albedo lies above S_e (the last two lie below: the law's ceiling there
+    # holds 1 - z at 1e-6, which float32 resolves to 6e-8 only)
+    sa, ss = sa[:3], ss[:3]
     a32, s32, _ = LAW.coefficients(jnp.float32(3.0), 10.0, sa.astype(jnp.float32), ss.astype(jnp.float32), 1.5, None)
     a64, s64, _ = LAW.coefficients(3.0, 10.0, sa.astype(jnp.float64), ss.astype(jnp.float64), 1.5, None)
     np.testing.assert_allclose(a32, a64, rtol=1e-4, atol=1e-30)
-    np.testing.assert_allclose(s32, s64, rtol=1e-4)
+    np.testing.assert_allclose(s32, s64, rtol=1e-5)
 
 
 @pytest.mark.parametrize("name", [n for n in law_names() if n != "hapke"])

@@ -112,6 +112,9 @@ def _chain_or_none(path: pathlib.Path) -> np.ndarray | None:
         return None
 
 
+# HDF5 cannot release the ids of objects whose metadata failed its checksum: h5py reports that as an ignored
+# exception when the object is garbage-collected (printed, never raised)
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
 @fuzz_settings(0.4)
 @given(changes=st.lists(mutations(), min_size=1, max_size=3))
 def test_resume_from_a_damaged_chain_names_the_file_or_continues_it(chain_file, tmp_path_factory, changes):
@@ -151,3 +154,9 @@ def test_resume_of_an_intact_chain_loses_no_step(chain_file, tmp_path):
     assert chain.resumed_from == STEPS
     with h5py.File(chain_file, "r") as f:
         np.testing.assert_array_equal(chain.samples[:STEPS], np.asarray(f["mcmc/chain"]))
+
+
+#: the chain benchmarks/reliability.py kills and resumes: never converges (N > 1e9 tau), so a run goes to the cap
+OPTS_KILL = PosteriorOptions(
+    walkers=16, seed=7, convergence={"check_every": 50, "max_steps": 3000, "min_tau_multiple": 1e9}
+)

@@ -9,13 +9,13 @@ roughness m.
 
 from __future__ import annotations
 
-import re
 from collections.abc import Iterator, Mapping
 from typing import Any
 
 import numpy as np
 
 from naraehon_fit.errors import InputError
+from naraehon_fit.files import safe_name
 from naraehon_fit.outputs.library import LibraryDocument
 from naraehon_fit.physics.transport import get_transport
 from naraehon_fit.physics.transport.difference import dipole_vs_path_tracer
@@ -47,7 +47,7 @@ def as_json(doc: LibraryLike) -> Mapping[str, Any]:
 
 def material_id(pigment: str, grain: Mapping[str, Any]) -> str:
     """A renderer-safe identifier: pigment name + grain number (or size), e.g. ``gunjo_g09`` or ``gunjo_40um``."""
-    base = re.sub(r"[^A-Za-z0-9_]+", "_", pigment).strip("_") or "pigment"
+    base = safe_name(pigment) or "pigment"  # no separator, dot or NUL; at most 64 characters
     if grain.get("grain") is not None:
         return f"{base}_g{int(grain['grain']):02d}"
     return f"{base}_{grain['grain_size_um']:g}um".replace(".", "p")

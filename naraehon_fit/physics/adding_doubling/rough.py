@@ -35,6 +35,7 @@ from __future__ import annotations
 import functools
 from typing import Literal, NamedTuple
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
@@ -45,7 +46,7 @@ from naraehon_fit.physics.adding_doubling.kernels import Shadowing, reflection_k
 from naraehon_fit.physics.adding_doubling.quadrature import SlabQuadrature
 from naraehon_fit.physics.rho_dt import rho_dt
 
-__all__ = ["M_SMOOTH", "N_SUB", "BoundaryModel", "RoughBoundary", "outside_cosine", "rough_boundary"]
+__all__ = ["M_SMOOTH", "N_SUB", "SINKHORN_STEPS", "BoundaryModel", "RoughBoundary", "outside_cosine", "rough_boundary"]
 
 #: The rough boundary's variants (:func:`rough_boundary`): the model's (Eq. 3 budget, V-cavity), the lossy
 #: V-cavity, and Smith's shadowing, lossy (a path tracer's rough dielectric).
@@ -54,6 +55,8 @@ _SHADOWING: dict[str, Shadowing] = {"eq3": "vcavity", "vcavity": "vcavity", "smi
 
 # Gauss-Legendre points per bin for the bin averages of the kernels.
 N_SUB = 4
+# Fixed-point steps of the symmetric scaling of the inside reflection (converged to ~1e-12 in float64).
+SINKHORN_STEPS = 40
 # Below M_SMOOTH[0] the beam's column is the smooth refraction, above M_SMOOTH[1] the kernel's (cubic blend).
 M_SMOOTH = (0.01, 0.04)
 
@@ -123,9 +126,9 @@ def _close(k: Array, target: Array, rows: Array, cols: Array) -> Array:
 
 
 def _ratio(target: Array, total: Array) -> Array:
-    """target / total clipped to [1/2, 2] (1 where total is 0)."""
+    """target / total clipped to [0, 4] (1 where total is 0)."""
     ok = total > 0
-    return jnp.clip(jnp.where(ok, target, 1.0) / jnp.where(ok, total, 1.0), 0.5, 2.0)
+    return jnp.clip(jnp.where(ok, target, 1.0) / jnp.where(ok, total, 1.0), 0.0, 4.0)
 
 
 def _blend(m: Array) -> Array:
@@ -199,10 +202,27 @@ def _reflection_inside(
     ker = reflection_kernel(s[:, :, None, None], s[None, None], m, eta, inside=True, shadowing=shadowing)
     # the probe's column is a point: its points all sit at the probe's cosine (s[-1] = mu_p)
     k = _bin_average(ker, s, wts, cols)
-    q = _ratio(target, jnp.sum(k, axis=0))
-    d = jnp.sqrt(q)
-    col_scale = d.at[-1].set(alpha * q[-1])
-    return _close(k, target, d, col_scale)
+    n = k.shape[0] - 1
+    block = k[:n, :n]
+    d = _symmetric_scaling(block, target[:n])
+    block = d[:, None] * block * d[None, :]
+    block = block + jnp.diag(target[:n] - jnp.sum(block, axis=0))
+    col = alpha * _ratio(target[-1], jnp.sum(k[:, -1])) * k[:, -1]
+    col = col.at[-1].add(target[-1] - jnp.sum(col))
+    out = jnp.zeros_like(k).at[:n, :n].set(block)
+    return out.at[:, -1].set(col)
+
+
+def _symmetric_scaling(k: Array, target: Array) -> Array:
+    """d > 0 with d_j sum_i d_i k_ij = target_j (k_ij w_j mu_j symmetric, positive diagonal), by SINKHORN_STEPS
+    damped fixed-point steps d_j <- sqrt(d_j target_j / sum_i d_i k_ij) from d = 1 (symmetric Sinkhorn-Knopp)."""
+
+    def step(_: int, d: Array) -> Array:
+        col = d @ k
+        ok = col > 0
+        return jnp.sqrt(d * jnp.where(ok, target, 1.0) / jnp.where(ok, col, 1.0))
+
+    return jax.lax.fori_loop(0, SINKHORN_STEPS, step, jnp.ones_like(target))
 
 
 def _budget_out(mu_o: Array, m: Array, eta: Array, model: BoundaryModel) -> tuple[Array, Array]:

@@ -24,9 +24,11 @@ boundary in and out, as in Eq. (2); the inside transport is the solver's.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import ClassVar
 
+import jax
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
@@ -63,7 +65,12 @@ def adding_doubling_level(albedo: ArrayLike, eta: ArrayLike, mu_i: float = 1.0) 
         R_AD, dimensionless (1 / t̄ at alpha' = 1, where all the light that enters comes back), broadcast over
         ``albedo`` and ``eta``.
     """
-    albedo, eta = jnp.asarray(albedo), jnp.asarray(eta)
+    return exact_level(jnp.asarray(albedo), jnp.asarray(eta), float(mu_i))
+
+
+@functools.partial(jax.jit, static_argnames=("mu_i",))
+def exact_level(albedo: Array, eta: Array, mu_i: float) -> Array:
+    """:func:`adding_doubling_level` from the solver itself, jitted (one compilation per shape and incidence)."""
     full = adding_doubling_reflectance(albedo, jnp.inf, 0.0, eta, None, mu_i, n_quad=N_QUAD)
     bare = adding_doubling_reflectance(jnp.zeros_like(eta), jnp.inf, 0.0, eta, None, mu_i, n_quad=N_QUAD)
     entered = 1.0 - bare.r_total

@@ -12,13 +12,13 @@ import codecs
 import dataclasses
 import math
 import os
-import pathlib
 from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
 
 from naraehon_fit.errors import InputError
+from naraehon_fit.files import read_input
 from naraehon_fit.spectra.measurement import Measurement
 
 __all__ = ["Columns", "MeasurementFormat", "Table", "TableFormat", "number", "read_lines"]
@@ -77,14 +77,9 @@ _BOMS = (
 
 
 def read_lines(path: str | os.PathLike) -> list[str]:
-    """The file's lines (UTF-8, with or without BOM, UTF-16 or UTF-32 with a BOM, else Latin-1); missing, folder or
-    empty: InputError."""
-    p = pathlib.Path(path)
-    if not p.exists():
-        raise InputError("file not found", file=str(path))
-    if p.is_dir():
-        raise InputError("is a folder, not a file", file=str(path))
-    data = p.read_bytes()
+    """The file's lines (UTF-8, with or without BOM, UTF-16 or UTF-32 with a BOM, else Latin-1); missing, folder,
+    not a regular file, larger than :data:`~naraehon_fit.files.MAX_INPUT_BYTES` or empty: InputError."""
+    data = read_input(path)
     bom = next((enc for mark, enc in _BOMS if data.startswith(mark)), None)
     try:
         text = data.decode(bom or "utf-8-sig")
