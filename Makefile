@@ -46,6 +46,8 @@ bench: $(STAMP)
 stress: $(STAMP)
 	$(PY) -m benchmarks.run --only stress $(BENCH_ARGS)
 	NARAEHON_FUZZ_EXAMPLES=20000 $(PY) -m pytest -n 2 -q -p no:cacheprovider tests/test_fuzz_config.py tests/spectra/test_fuzz_readers.py tests/outputs/test_fuzz_scene.py
+	NARAEHON_FUZZ_EXAMPLES=20000 $(PY) -m pytest -n 2 -q -p no:cacheprovider tests/spectra/test_fuzz_oceanview.py tests/posterior/test_fuzz_chain.py tests/cli/test_fuzz_cli.py
+	$(PY) -m benchmarks.reliability --trials 20
 
 # Opens the analysis notebooks in JupyterLab (from the venv); NB_ARGS e.g. '--no-browser --port 8899'.
 notebooks: $(STAMP)

@@ -11,7 +11,12 @@ the process CPU time of the first fit (tracing + compiling + running) and the me
 ``--alternatives`` measures the design stage alone on every case: how many of the design points' short solves
 end in the global basin (relative RMS <= 1e-5) for profile-only, mixed and free short solves.
 
-    python -m benchmarks.global_fit [--cases issue,power-wide,...] [--repeats 3] [--alternatives] [--json PATH]
+``--configs`` times the command line (``python -m naraehon_fit_cli --config X --no-posterior``) on the shipped
+gunjo and malachite configs with the search off and on, side by side: one cold run (empty caches) and
+``--repeats`` warm runs each, and reads the fit's cost back from fit.json.
+
+    python -m benchmarks.global_fit [--cases issue,power-wide,...] [--repeats 3] [--alternatives] [--configs]
+        [--off] [--json PATH]
 """
 
 from __future__ import annotations
@@ -20,13 +25,17 @@ import argparse
 import dataclasses
 import json
 import os
+import pathlib
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
 import warnings
 from typing import Any
 
 import numpy as np
+import yaml
 
 os.environ.setdefault("NARAEHON_FIT_CACHE_DIR", tempfile.mkdtemp(prefix="global_fit_cache_"))
 
@@ -44,6 +53,7 @@ from naraehon_fit.spectra.measurement import Measurement
 from naraehon_fit.startup.jax_cache import enable_compilation_cache
 
 WL = np.arange(400.0, 701.0, 10.0)
+REPO = pathlib.Path(__file__).resolve().parents[1]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -220,17 +230,69 @@ def design_alternatives(case: Case, points: int = 64, steps: int = 20) -> dict[s
     return out
 
 
+def _config_copy(config: pathlib.Path, where: pathlib.Path, search: dict[str, Any]) -> pathlib.Path:
+    """``config`` with an absolute data root, its output in ``where`` and ``fit.global_search`` set."""
+    doc = yaml.safe_load(config.read_text())
+    doc["data_root"] = str((config.parent / doc["data_root"]).resolve())
+    doc["output"] = str(where / "out")
+    doc.setdefault("fit", {})["global_search"] = search
+    path = where / config.name
+    path.write_text(yaml.safe_dump(doc))
+    return path
+
+
+def time_config(config: pathlib.Path, search: dict[str, Any], repeats: int) -> dict[str, Any]:
+    """Cold and warm wall times of the command-line fit of ``config`` with ``fit.global_search = search``."""
+    with tempfile.TemporaryDirectory(prefix="global_fit_cli_") as tmp:
+        where = pathlib.Path(tmp)
+        path = _config_copy(config, where, search)
+        env = {**os.environ, "NARAEHON_FIT_CACHE_DIR": str(where / "cache")}
+        cmd = [sys.executable, "-m", "naraehon_fit_cli", "--config", str(path), "--no-posterior", "--quiet"]
+        times = []
+        for _ in range(repeats + 1):
+            t = time.perf_counter()
+            subprocess.run(cmd, env=env, check=True, capture_output=True, cwd=REPO)
+            times.append(time.perf_counter() - t)
+        doc = json.loads((where / "out" / "fit.json").read_text())
+    warm = times[1:]
+    return {
+        "config": config.name,
+        "global_search": search,
+        "cold_s": times[0],
+        "warm_s": {"median": statistics.median(warm), "min": min(warm), "max": max(warm), "runs": len(warm)},
+        "cost": doc["statistics"]["cost"],
+        "median_delta_e2000": doc["statistics"]["median_delta_e2000"],
+        "best_start": next(
+            (
+                run.get("origin")
+                for run in doc["solver"]["per_start"]
+                if run["start"] == doc["solver"]["best_start"] and run["solver"] == doc["solver"]["solver"]
+            ),
+            None,
+        ),
+        "warnings": doc.get("warnings", []),
+    }
+
+
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--cases", default=",".join(CASES))
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--alternatives", action="store_true")
     ap.add_argument("--off", action="store_true", help="also fit with fit.global_search.points = 0")
+    ap.add_argument("--configs", action="store_true", help="time the command line on gunjo and malachite")
     ap.add_argument("--json", default=None)
     args = ap.parse_args(argv)
     enable_compilation_cache()
     report: dict[str, Any] = {"machine": f"{os.cpu_count()} cores (shared)", "fits": [], "alternatives": []}
-    for name in args.cases.split(","):
+    if args.configs:
+        report["configs"] = []
+        for name in ("gunjo.yaml", "malachite_usgs.yaml"):
+            for search in ({"points": 0}, {}):
+                report["configs"].append(time_config(REPO / "configs" / name, search, args.repeats))
+                print(json.dumps(report["configs"][-1]), flush=True)
+        args.cases = ""
+    for name in filter(None, args.cases.split(",")):
         case = CASES[name]
         if args.alternatives:
             report["alternatives"].append(design_alternatives(case))

@@ -63,6 +63,8 @@ def _env(cache: pathlib.Path | None) -> dict[str, str]:
 _WRITER = textwrap.dedent(
     """
     import hashlib, json, sys
+    from naraehon_fit_cli import bare
+    bare.install()  # naraehon_fit.files without the package's __init__ (which imports JAX)
     from naraehon_fit.files import write_text_atomic
     path, me = sys.argv[1], sys.argv[2]
     for i in range(10**9):
@@ -88,7 +90,9 @@ def complete_version(path: pathlib.Path) -> dict | None:
 def kill_writer(trials: int, work: pathlib.Path, seed: int = 0) -> Probe:
     """SIGKILL a process rewriting a 1 MB file atomically in a loop, at a random moment: the file is one complete
     version, and the next write removes the killed process's temporary file."""
-    probe = Probe("SIGKILL while writing a file", checked="file = one complete version; no temporary left after the next write")
+    probe = Probe(
+        "SIGKILL while writing a file", checked="file = one complete version; no temporary left after the next write"
+    )
     rng = random.Random(seed)
     script = work / "writer.py"
     script.write_text(_WRITER)
@@ -96,7 +100,8 @@ def kill_writer(trials: int, work: pathlib.Path, seed: int = 0) -> Probe:
         folder = work / f"writer{t}"
         folder.mkdir()
         target = folder / "out.json"
-        proc = subprocess.Popen([sys.executable, str(script), str(target)], stdout=subprocess.PIPE, env=_env(None), text=True)
+        cmd = [sys.executable, str(script), str(target), "0"]
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, env=_env(None), text=True)
         assert proc.stdout is not None
         proc.stdout.readline()  # one version written
         time.sleep(rng.uniform(0.0, 0.5))
@@ -117,14 +122,18 @@ def kill_writer(trials: int, work: pathlib.Path, seed: int = 0) -> Probe:
 def concurrent_writers(n: int, work: pathlib.Path, seconds: float = 3.0) -> Probe:
     """``n`` processes rewriting one file atomically at once while this one reads it: every read is one complete
     version, and once they stop no temporary file is left."""
-    probe = Probe(f"{n} processes writing one file at once", checked="every read = one complete version; no temporary left")
+    probe = Probe(
+        f"{n} processes writing one file at once", checked="every read = one complete version; no temporary left"
+    )
     script = work / "writer.py"
     script.write_text(_WRITER)
     folder = work / "concurrent"
     folder.mkdir()
     target = folder / "out.json"
     procs = [
-        subprocess.Popen([sys.executable, str(script), str(target), str(k)], stdout=subprocess.PIPE, env=_env(None), text=True)
+        subprocess.Popen(
+            [sys.executable, str(script), str(target), str(k)], stdout=subprocess.PIPE, env=_env(None), text=True
+        )
         for k in range(n)
     ]
     for p in procs:
@@ -178,13 +187,16 @@ def kill_sampler(trials: int, work: pathlib.Path, seed: int = 0) -> Probe:
     from tests.posterior.test_fuzz_chain import OPTS_KILL
     from tests.posterior.test_posterior import gauss_lp
 
-    probe = Probe("SIGKILL while sampling, then resume", checked="no reported step lost; resumed chain = uninterrupted chain")
+    probe = Probe(
+        "SIGKILL while sampling, then resume", checked="no reported step lost; resumed chain = uninterrupted chain"
+    )
     rng = random.Random(seed)
     lp, mu, _ = gauss_lp(3)
     reference = run_emcee(lp, mu, OPTS_KILL).samples
     script = work / "sampler.py"
     script.write_text(_SAMPLER)
-    cache = work / "jax_cache"
+    shared = os.environ.get("NARAEHON_FIT_CACHE_DIR", "")  # the test suite's cache: warm after its first run
+    cache = pathlib.Path(shared) if shared.strip().lower() not in ("", "off", "none", "0") else work / "jax_cache"
     for t in range(trials):
         chain_file = work / f"chain{t}.h5"
         proc = subprocess.Popen(
@@ -318,7 +330,9 @@ def kill_fit(trials: int, work: pathlib.Path, seed: int = 0) -> Probe:
 def concurrent_fits(n: int, work: pathlib.Path) -> Probe:
     """``n`` fit-pigment runs into one folder at once, sharing one cache folder: each exits 0, the folder holds one
     valid output with the numbers of a lone run, no temporary files, and a later run finds its program cached."""
-    probe = Probe(f"{n} fit-pigment runs into one folder at once", checked="valid outputs, = a lone run; caches hit after")
+    probe = Probe(
+        f"{n} fit-pigment runs into one folder at once", checked="valid outputs, = a lone run; caches hit after"
+    )
     cache = work / "cache_concurrent"
     cfg = fit_config(work)
     lone = work / "lone"

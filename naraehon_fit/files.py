@@ -50,6 +50,9 @@ class WriteFailed(InputError, OSError):
     :class:`~naraehon_fit.errors.InputError` (the command line exits with status 2) and an ``OSError`` (callers
     that tolerate a failed write, such as the program cache, catch it as one). Nothing was half-written."""
 
+    def __str__(self) -> str:  # the message naming the file (OSError's own would be "[Errno N] ..." alone)
+        return str(self.args[0]) if self.args else ""
+
 
 def _tmp_prefix(path: pathlib.Path) -> str:
     """The start of the temporary names of ``path``'s writes from this process: the host and the process id."""

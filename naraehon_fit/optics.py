@@ -23,9 +23,12 @@ from naraehon_fit.physics import (
     total_from_albedo,
     vcavity_shadowing,
 )
+from naraehon_fit.physics.adding_doubling import SubstrateLayer, adding_doubling_brf
 
 __all__ = [
     "AddingDoublingResult",
+    "SubstrateLayer",
+    "adding_doubling_brf",
     "adding_doubling_reflectance",
     "albedo_from_total",
     "beckmann",

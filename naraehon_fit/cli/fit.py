@@ -34,6 +34,7 @@ from naraehon_fit.fit import (
     cross_validate,
     fit_pigment,
 )
+from naraehon_fit.fit.crossval import fold_plan
 from naraehon_fit.outputs import delta_e2000
 from naraehon_fit.outputs.save import law_row, write_fit
 from naraehon_fit.physics.grains import grain_size_um
@@ -152,6 +153,9 @@ def _fit_and_write(
     def progress(msg: str) -> None:
         status.update(msg)
 
+    sizes = [grain_size_um(m.grain, m.grain_size_um) for m in inputs.measurements]
+    if args.cross_validate:
+        fold_plan(sizes)  # too few fractions is an input error before any fit
     choice, model = _model_choice(inputs, progress, timings)
     t1 = time.perf_counter()
     result = fit_pigment(inputs.measurements, model, fit_options, progress=progress)
@@ -217,7 +221,7 @@ def _comparison(
         return choice.to_json()["candidates"]
     t0 = time.perf_counter()
     progress("comparing grain laws and eta models")
-    if len({grain_size_um(m.grain, m.grain_size_um) for m in inputs.measurements}) >= 3:
+    if len({grain_size_um(m.grain, m.grain_size_um) for m in inputs.measurements}) >= 3:  # else nothing to leave out
         scores = compare_models(inputs.measurements, model, inputs.fit_options, progress=progress)
         rows = [s.to_json() for s in scores]
     else:  # fewer than 3 fractions: nothing to leave out and predict; ranked by BIC alone

@@ -38,7 +38,7 @@ from naraehon_fit.fit.problem import FitProblem
 from naraehon_fit.fit.start import spectral_start, start_theta
 from naraehon_fit.fit.transforms import bounded, log_bounded, log_unbounded, unbounded
 
-__all__ = ["DESIGN_BOX", "design_box", "global_starts", "halton", "profile_solver"]
+__all__ = ["DESIGN_BOX", "design_box", "global_starts", "halton", "profile_solver", "search_enabled"]
 
 #: The physically plausible range of each scalar, in its physical unit, that the design covers (m_ref uniform in
 #: log). eta: the relative indices of pigment minerals (about 1.4 to 2.3 in the visible, hematite above); m_ref:
@@ -116,6 +116,12 @@ def design_box(problem: FitProblem) -> tuple[list[str], np.ndarray, np.ndarray]:
     return names, np.asarray(lo_u), np.asarray(hi_u)
 
 
+def search_enabled(problem: FitProblem, fit: FitOptions) -> bool:
+    """Whether the fit runs the global search: ``fit.global_search.points`` > 0 and a free scalar to search."""
+    m = problem.param.model
+    return bool(fit.global_search.points) and any(s not in m.fixed for s in scalar_names(m))
+
+
 def _physical(problem: FitProblem, name: str, u):
     lo, hi, in_log = _interval(problem, name)
     return log_bounded(u, lo, hi) if in_log else bounded(u, lo, hi)
@@ -125,7 +131,7 @@ def _scalar_value(problem: FitProblem, values: dict[str, Array], name: str, defa
     """The physical value of a scalar at a design point: the design's, else the fixed one, else ``default``."""
     if name in values:
         return values[name]
-    fixed: dict[str, float] = dict(problem.param.model.fixed)
+    fixed: dict[str, float] = {str(k): v for k, v in problem.param.model.fixed.items()}
     return fixed.get(name, default)
 
 

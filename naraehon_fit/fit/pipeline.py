@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from naraehon_fit.errors import FitFailed, FitWarning
+from naraehon_fit.fit.global_search import search_enabled
 from naraehon_fit.fit.options import FitOptions, ModelOptions
 from naraehon_fit.fit.parametrisation import ETA_B_BOUNDS
 from naraehon_fit.fit.problem import FitProblem, prepare
@@ -29,7 +30,7 @@ def _start_labels(out: SolveOutput, fit: FitOptions, n_offsets: int, n_extra: in
     """Where each start came from, in the solve's order: the data-driven start, its offsets, the given starts,
     the kept design points of the global search (by their index in the design)."""
     labels = ["data-driven"] + [f"offset {i}" for i in range(1, n_offsets)] + [f"given {i}" for i in range(n_extra)]
-    if fit.global_search.points:
+    if out.profile_costs.size:
         kept = np.argsort(out.profile_costs, kind="stable")[: fit.global_search.keep]
         labels += [f"design point {int(i)}" for i in kept]
     return tuple(labels)
@@ -147,9 +148,9 @@ def _solver_report(
 def _search_report(fit: FitOptions, out: SolveOutput) -> dict[str, Any] | None:
     """The solver report's ``global_search`` entry (None where the search was off)."""
     gs = fit.global_search
-    if not gs.points:
-        return None
     costs = np.asarray(out.profile_costs)
+    if not costs.size:
+        return None
     return {
         **gs.model_dump(),
         "best_design_cost": float(np.min(costs)) if costs.size else None,
@@ -292,9 +293,10 @@ def fit_pigment(
     offsets = start_offsets(problem, fit.multistart, fit.seed)
     timings = {"prepare_s": time.perf_counter() - t0}
     n_extra = 0 if starts is None else int(np.shape(starts)[0])
-    n_starts = offsets.shape[0] + n_extra + (fit.global_search.keep if fit.global_search.points else 0)
+    searched = search_enabled(problem, fit)
+    n_starts = offsets.shape[0] + n_extra + (fit.global_search.keep if searched else 0)
     if progress is not None:
-        search = f", global search over {fit.global_search.points} points" if fit.global_search.points else ""
+        search = f", global search over {fit.global_search.points} points" if searched else ""
         progress(
             f"solving {problem.param.size} parameters on {problem.n_data} data points ({fit.solver}, "
             f"{n_starts} start{'s' if n_starts > 1 else ''}{search})"

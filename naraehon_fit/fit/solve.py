@@ -19,7 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from naraehon_fit.fit.global_search import global_starts
+from naraehon_fit.fit.global_search import global_starts, search_enabled
 from naraehon_fit.fit.jacobian import residual_function
 from naraehon_fit.fit.options import FitOptions
 from naraehon_fit.fit.problem import FitProblem
@@ -164,7 +164,7 @@ def make_solve(problem: FitProblem, fit: FitOptions) -> Callable:
         theta0 = start_theta(problem, fit, y)
         starts = jnp.concatenate([theta0[None, :] + offsets, extra], axis=0)
         profile_costs = jnp.zeros((0,), y.dtype)
-        if fit.global_search.points:
+        if search_enabled(problem, fit):
             kept, profile_costs, _ = global_starts(problem, fit, y, w)
             starts = jnp.concatenate([starts, kept], axis=0)
         runs = _run_all(solvers, fn, starts, y, w, fit)

@@ -1,9 +1,9 @@
 """``fit-pigment --cross-validate``: fit.json's ``cross_validation`` block and cv.png, the input error for a series
 too short to cross-validate, and (slow) every shipped real-data config in its minimal form.
 
-Independent truths: the fold predictions written to fit.json are checked against the forward model evaluated
-from a separate fit of the series without that fraction (second method; the synthetic gunjo set, whose truth
-generated the data); the real configs' fraction counts against the USGS README."""
+Independent truths: a fold's prediction error written to fit.json is checked against the forward model
+evaluated from a separate fit of the series without that fraction (second method, on a SYNTHETIC series from the
+package's generator); the real configs' fraction counts against the USGS README."""
 
 from __future__ import annotations
 
@@ -11,18 +11,20 @@ import io
 import json
 import pathlib
 import struct
+import warnings
 from contextlib import redirect_stderr
 
 import numpy as np
 import pytest
 import yaml
 
-from naraehon_fit import load_config
+from naraehon_fit import InputWarning, load_config
 from naraehon_fit.cli.main import main
 from naraehon_fit.fit import fit_pigment
+from naraehon_fit.fit.auto import log_middle_um
+from tests.fit.test_crossval import FIT, SIZES, _fixed_model, _series
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
-GUNJO = REPO / "configs" / "gunjo.yaml"
 REAL = {  # config -> number of grain fractions (../shared/data/usgs_splib07/README.md)
     "malachite_hs254_minimal.yaml": 4,
     "hematite_gds69.yaml": 7,
@@ -31,13 +33,24 @@ REAL = {  # config -> number of grain fractions (../shared/data/usgs_splib07/REA
 }
 
 
-def _config(tmp_path: pathlib.Path, grains=(7, 9, 11, 14)) -> pathlib.Path:
-    """gunjo.yaml with the given grains and a coarse grid (the same SYNTHETIC files), in tmp_path."""
-    doc = yaml.safe_load(GUNJO.read_text())
-    doc["data_root"] = str((GUNJO.parent / doc["data_root"]).resolve())
-    doc["measurements"] = [m for m in doc["measurements"] if m["grain"] in grains]
-    doc["fit"] = {"wavelength_nm": {"start": 400, "stop": 700, "step": 20}}
-    doc["output"] = str(tmp_path / "out")
+def _config(tmp_path: pathlib.Path, sizes=SIZES) -> pathlib.Path:
+    """A config of a SYNTHETIC noisy (0.3 %) scattering-law series at ``sizes`` (µm), written as the package's
+    JSON measurements (tests/fit/test_crossval.py's generator), the shared scalars fixed at the truth."""
+    d_ref = log_middle_um(SIZES)
+    entries = []
+    for m in _series("scattering", d_ref, noise=0.003, seed=1, sizes=sizes):
+        name = f"m{m.grain_size_um:g}.json"
+        m.to_json(tmp_path / name)
+        entries.append({"file": name, "grain_size_um": m.grain_size_um, "label": f"{m.grain_size_um:g} um"})
+    model = _fixed_model("scattering", d_ref).model_dump(mode="json", exclude_defaults=True)
+    doc = {
+        "pigment": "cv-synthetic",
+        "data_root": str(tmp_path),
+        "measurements": entries,
+        "model": model,
+        "fit": FIT.model_dump(mode="json", exclude_defaults=True),
+        "output": str(tmp_path / "out"),
+    }
     p = tmp_path / "cfg.yaml"
     p.write_text(yaml.safe_dump(doc))
     return p
@@ -72,16 +85,17 @@ def test_cross_validate_writes_the_block_and_cv_png(tmp_path):
     fold = next(f for f in cv["folds"] if f["grain_size_um"] == doc["spectra"][i]["grain_size_um"])
     data = np.asarray(doc["spectra"][i]["data"])
     pred = separate.predict(doc["spectra"][i]["grain_size_um"], ms[i].geometry, np.asarray(doc["wavelength_nm"]))
-    assert fold["rms"] == pytest.approx(float(np.sqrt(np.mean((pred - data) ** 2))), rel=1e-4)
+    assert fold["rms"] == pytest.approx(float(np.sqrt(np.mean((pred - data) ** 2))), rel=1e-6)
 
 
 def test_a_series_of_two_fractions_is_an_input_error(tmp_path):
-    cfg = _config(tmp_path, grains=(9, 14))
+    cfg = _config(tmp_path, sizes=SIZES[:2])
     err = io.StringIO()
     with redirect_stderr(err):
         rc = main(["--config", str(cfg), "--quiet", "--no-posterior", "--cross-validate"])
     assert rc == 2
-    assert "at least 3 grain fractions" in err.getvalue() and "measurements" in err.getvalue()
+    message = " ".join(err.getvalue().split())  # rich wraps long lines
+    assert "at least 3 grain fractions" in message and "'measurements'" in message and "has 2" in message
     assert not (tmp_path / "out" / "fit.json").exists()
 
 
@@ -90,7 +104,10 @@ def test_real_configs_load_in_minimal_form(name, shared_data):
     """Each real config has no model: block (the model is chosen automatically) and states a size per fraction."""
     cfg = load_config(REPO / "configs" / name, data_root=shared_data)
     assert not cfg.model_given
-    ms = cfg.load_measurements(include_held_out=False)
+    with warnings.catch_warnings(record=True) as caught:  # the file's quirks, dropped with a warning each
+        warnings.simplefilter("always")
+        ms = cfg.load_measurements(include_held_out=False)
+    assert any(issubclass(w.category, InputWarning) and "overlap" in str(w.message) for w in caught)
     assert len({m.grain_size_um for m in ms}) == REAL[name]
     assert all(m.grain_size_um is not None for m in ms)
     assert all(cfg.entry(i)["grain_size_note"] for i in range(len(cfg.measurements)))  # each size's assumption
@@ -103,7 +120,9 @@ def test_real_series_fit_and_cross_validate(name, shared_data, tmp_path):
     automatically, fit.json with its model_choice and cross_validation blocks."""
     out = tmp_path / "out"
     argv = ["--config", str(REPO / "configs" / name), "--data-root", str(shared_data), "--out", str(out)]
-    assert main([*argv, "--quiet", "--no-posterior", "--cross-validate"]) == 0
+    with warnings.catch_warnings(record=True):  # the data's quirks (InputWarning), parameters at a bound
+        warnings.simplefilter("always")
+        assert main([*argv, "--quiet", "--no-posterior", "--cross-validate"]) == 0
     doc = json.loads((out / "fit.json").read_text())
     assert doc["model_choice"]["chosen"]["grain_law"] == doc["model"]["grain_law"]
     assert len(doc["cross_validation"]["folds"]) == len(doc["spectra"])

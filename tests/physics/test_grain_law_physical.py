@@ -21,7 +21,7 @@ import pytest
 from naraehon_fit.fit import fit_pigment
 from naraehon_fit.fit.options import FitOptions, ModelOptions
 from naraehon_fit.physics.geometry import Geometry
-from naraehon_fit.physics.grains import get_law, law_names
+from naraehon_fit.physics.grains import get_law, law_names, roughness_from_grain
 from naraehon_fit.physics.grains.slab import (
     mean_path_factor,
     optical_depth_from_albedo,
@@ -30,7 +30,6 @@ from naraehon_fit.physics.grains.slab import (
 )
 from naraehon_fit.physics.pigment import PigmentParameters, law_coefficients, law_terms, predict_spectrum
 from naraehon_fit.physics.reflectance import reflectance_factor
-from naraehon_fit.physics.grains import roughness_from_grain
 from naraehon_fit.spectra.measurement import Measurement
 
 LAW = get_law("hapke")
@@ -158,8 +157,11 @@ def test_finer_is_brighter_in_the_volume_and_absorption_orders_the_albedo():
     sa = ss * (1.0 - albedo_ref) / albedo_ref
     sizes = np.geomspace(1.0, 1000.0, 25)
     w = np.stack([_albedo(d, d_ref, sa, ss, eta)[0] for d in sizes])
-    assert np.all(np.diff(w, axis=0) < 0)
-    assert np.all(np.diff(w, axis=1) > 0)
+    s_e = float(surface_reflection(eta)[0])
+    live = w[:-1, :-1] > s_e + 1e-9  # where w has not reached its floor S_e to rounding
+    for axis, sign in ((0, -1.0), (1, 1.0)):
+        step = sign * np.diff(w, axis=axis)[: w.shape[0] - 1, : w.shape[1] - 1]
+        assert np.all(step >= -1e-15) and np.all(step[live] > 0)
 
 
 def test_crossover_expressible_with_the_roughness_law():
@@ -196,7 +198,10 @@ def _peaks(eta_b: float, spot_mm: float | None, sigma_t_power: float, sizes) -> 
     p = PigmentParameters(sigma_t * omw, sigma_t * w, eta, *(jnp.asarray(v) for v in (0.3, 0.0, 1.0, 0.0)),
                           d_ref_um=d_ref)  # fmt: skip
     geom = Geometry(incidence_deg=45.0, view_deg=0.0, spot_radius_mm=spot_mm)
-    return [float(wl[int(np.argmax(np.asarray(predict_spectrum(p, geom, d, "hapke"))))]) for d in sizes]
+    return [
+        float(wl[int(np.argmax(np.asarray(predict_spectrum(p, geom, d, "hapke", rho_dt_method="table"))))])
+        for d in sizes
+    ]
 
 
 def test_peak_moves_to_longer_wavelengths_for_finer_grains():
@@ -222,6 +227,8 @@ def test_no_nan_at_the_edges(dtype):
         a, s, _ = LAW.coefficients(d, 10.0, sa, ss, eta, None)
         return jnp.sum(a / (a + s) + jnp.log(s))
 
+    grad = jax.jit(jax.grad(total, argnums=(0, 1, 2, 3)))
+
     sa = jnp.asarray([0.0, 1e-9, 1.0, 1e4, 1e8], dtype)
     ss = jnp.asarray([10.0, 10.0, 10.0, 10.0, 1e-3], dtype)
     for eta in (1.0, 1.0 + 1e-7, 1.5, 3.0):
@@ -230,7 +237,7 @@ def test_no_nan_at_the_edges(dtype):
             a, s, _ = LAW.coefficients(d_a, 10.0, sa, ss, eta_a, None)
             assert a.dtype == dtype and s.dtype == dtype
             assert np.all(np.isfinite(a)) and np.all(np.isfinite(s)) and np.all(np.asarray(s) > 0)
-            grads = jax.grad(total, argnums=(0, 1, 2, 3))(sa, ss, eta_a, d_a)
+            grads = grad(sa, ss, eta_a, d_a)
             assert all(np.all(np.isfinite(np.asarray(g))) for g in grads)
     # float32 against float64 where the albedo lies above S_e (the last two lie below: the law's ceiling there
     # holds 1 - z at 1e-6, which float32 resolves to 6e-8 only)
@@ -259,8 +266,9 @@ def test_older_laws_unchanged_through_coefficients(name):
     geom = Geometry(incidence_deg=30.0, view_deg=0.0, spot_radius_mm=0.5)
     s_mult, dark = law_terms(p, name, d)
     m = roughness_from_grain(d, p.m_ref, p.d_ref_um, p.beta)
-    before = reflectance_factor(geom, sa, ss * s_mult, p.eta, m, darkening=dark)
-    np.testing.assert_array_equal(np.asarray(predict_spectrum(p, geom, d, name)), np.asarray(before))
+    before = reflectance_factor(geom, sa, ss * s_mult, p.eta, m, darkening=dark, rho_dt_method="table")
+    after = predict_spectrum(p, geom, d, name, rho_dt_method="table")
+    np.testing.assert_array_equal(np.asarray(after), np.asarray(before))
     assert law_coefficients(p, name, d)[0] is sa
 
 
@@ -278,9 +286,9 @@ def test_wavelengths_stay_independent():
 
     def spectrum(sa, ss):
         p = PigmentParameters(sa, ss, *(jnp.asarray(v) for v in (1.6, 0.3, -0.5, 1.0, 0.0)), d_ref_um=20.0)
-        return predict_spectrum(p, geom, 60.0, "hapke")
+        return predict_spectrum(p, geom, 60.0, "hapke", rho_dt_method="table")
 
-    for jac in jax.jacfwd(spectrum, argnums=(0, 1))(sa, ss):
+    for jac in jax.jit(jax.jacfwd(spectrum, argnums=(0, 1)))(sa, ss):
         jac = np.asarray(jac)
         assert np.all(np.diag(jac) != 0.0)
         np.testing.assert_array_equal(jac - np.diag(np.diag(jac)), 0.0)
@@ -298,9 +306,10 @@ def test_start_inverts_the_law_exactly():
     np.testing.assert_allclose(LAW.reference_albedo(alb, d, d_ref, eta), albedo_ref, rtol=1e-10)
 
 
+@pytest.mark.slow
 def test_fit_recovers_a_truth_of_the_law():
     """Noise-free spectra made by the law (3 grains 5-80 µm, 45/0 deg, 0.5 mm spot, 7 wavelengths) are fitted
-    back to relative RMS <= 1e-5 per spectrum, with eta and beta recovered to 1e-3."""
+    back to relative RMS <= 1e-5 per spectrum, with eta and beta recovered to 1e-3. (Slow: ~30 s of CPU.)"""
     wl = np.arange(400.0, 701.0, 50.0)
     sa = 2.0 + 30.0 * np.exp(-(((wl - 620.0) / 60.0) ** 2))
     ss = 60.0 * (wl / 550.0) ** -1.0
@@ -308,8 +317,7 @@ def test_fit_recovers_a_truth_of_the_law():
                               d_ref_um=20.0)  # fmt: skip
     geom = Geometry(incidence_deg=45.0, view_deg=0.0, spot_radius_mm=0.5)
     ms = [
-        Measurement(wl, np.asarray(predict_spectrum(truth, geom, d, "hapke")), geometry=geom, grain_size_um=d,
-                    sample={"synthetic": True})  # fmt: skip
+        Measurement(wl, np.asarray(predict_spectrum(truth, geom, d, "hapke")), geometry=geom, grain_size_um=d)
         for d in (5.0, 20.0, 80.0)
     ]
     model = ModelOptions(grain_law="hapke", d_ref_um=20.0, scattering_basis="grid")

@@ -22,10 +22,13 @@ import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
 from naraehon_fit.physics.adding_doubling.core import solve
+from naraehon_fit.physics.adding_doubling.kernels import Shadowing, smith_g1
+from naraehon_fit.physics.adding_doubling.rough import BoundaryModel
 from naraehon_fit.physics.adding_doubling.solve import DEFAULT_N_QUAD, check_common, problem_of
 from naraehon_fit.physics.adding_doubling.stack import SubstrateLayer
 from naraehon_fit.physics.domain import check_range
-from naraehon_fit.physics.microfacet import torrance_sparrow
+from naraehon_fit.physics.fresnel import fresnel_unchecked
+from naraehon_fit.physics.microfacet import beckmann, torrance_sparrow
 
 __all__ = ["adding_doubling_brf", "surface_reflectance_factor"]
 
@@ -42,13 +45,31 @@ def _directions(incidence_deg: Array, view_deg: Array, azimuth_deg: Array) -> tu
 
 
 def surface_reflectance_factor(
-    eta: ArrayLike, m: ArrayLike, incidence_deg: ArrayLike, view_deg: ArrayLike, azimuth_deg: ArrayLike = 180.0
+    eta: ArrayLike,
+    m: ArrayLike,
+    incidence_deg: ArrayLike,
+    view_deg: ArrayLike,
+    azimuth_deg: ArrayLike = 180.0,
+    *,
+    shadowing: Shadowing = "vcavity",
 ) -> Float[Array, "..."]:
     """pi f_r(omega_i, omega_o) of Eq. (5) (unit Beckmann normalisation) for angles in degrees: the first-surface
-    part of :func:`adding_doubling_brf` (dimensionless, broadcast)."""
+    part of :func:`adding_doubling_brf` (dimensionless, broadcast); with the V-cavity G of Eq. (6)
+    (:func:`~naraehon_fit.physics.microfacet.torrance_sparrow`) or Smith's G1 G1 (:func:`.kernels.smith_g1`)."""
     dtype = jnp.result_type(eta, m, incidence_deg, view_deg, azimuth_deg, float)
     wi, wo = _directions(*(jnp.asarray(x, dtype) for x in (incidence_deg, view_deg, azimuth_deg)))
-    return math.pi * torrance_sparrow(wi, wo, jnp.asarray(m, dtype), jnp.asarray(eta, dtype))
+    m = jnp.asarray(m, dtype)
+    eta = jnp.asarray(eta, dtype)
+    f_r = torrance_sparrow(wi, wo, m, eta)
+    if shadowing == "smith":
+        # Eq. (5) with G replaced: divide the V-cavity G out by recomputing D F / (4 mu_i mu_o) directly
+        s = wi + wo
+        h = s / jnp.sqrt(jnp.sum(s * s, axis=-1, keepdims=True))
+        mu_i, mu_o = wi[..., 2], wo[..., 2]
+        c = jnp.sum(wi * h, axis=-1)
+        d = beckmann(h[..., 2], m)
+        f_r = d * fresnel_unchecked(c, eta) * smith_g1(mu_i, m) * smith_g1(mu_o, m) / (4.0 * mu_i * mu_o)
+    return math.pi * f_r
 
 
 def adding_doubling_brf(
@@ -65,6 +86,7 @@ def adding_doubling_brf(
     substrate: ArrayLike | SubstrateLayer = 0.0,
     n_quad: int = DEFAULT_N_QUAD,
     delta_m: bool = True,
+    boundary: BoundaryModel = "eq3",
 ) -> Float[Array, "..."]:
     r"""Reflectance factor (pi x BRDF, relative to a perfect Lambertian reflector) of a plane-parallel slab under
     wide collimated illumination, by adding-doubling (:func:`~.solve.adding_doubling_reflectance`'s solver).
@@ -96,6 +118,10 @@ def adding_doubling_brf(
             :class:`~.stack.SubstrateLayer` (a scattering layer in optical contact, e.g. paper).
         n_quad: number of quadrature nodes on the hemisphere (static, even).
         delta_m: use the delta-M method for the phase function (static).
+        boundary: the rough boundary's variant (static; ignored for m=None): ``"eq3"`` (default: the V-cavity
+            of Eq. 6 with the energy budget of Eq. 3, shadowed light transmitted, as in the dipole model),
+            ``"vcavity"`` (shadowed light lost) or ``"smith"`` (Smith's shadowing, light lost: Mitsuba's
+            ``roughdielectric``, for parameters that a path tracer reproduces); :mod:`.rough`.
 
     Returns:
         The reflectance factor, dimensionless, of the broadcast shape.
@@ -111,8 +137,10 @@ def adding_doubling_brf(
     mu_v = jnp.cos(jnp.deg2rad(jnp.asarray(view_deg, jnp.result_type(view_deg, float))))
     problem = problem_of(albedo, optical_thickness, g, eta, m, mu_i, mu_v, substrate)
     layered = isinstance(substrate, SubstrateLayer)
-    out = solve(problem, n_quad=n_quad, delta_m=delta_m, rough=m is not None, layered=layered)
+    out = solve(problem, n_quad=n_quad, delta_m=delta_m, rough=m is not None, layered=layered, boundary=boundary)
     rf = out.rf_subsurface
     if include_surface and m is not None:
-        rf = rf + surface_reflectance_factor(eta, m, incidence_deg, view_deg, azimuth_deg).astype(rf.dtype)
+        shadowing = "smith" if boundary == "smith" else "vcavity"
+        surface = surface_reflectance_factor(eta, m, incidence_deg, view_deg, azimuth_deg, shadowing=shadowing)
+        rf = rf + surface.astype(rf.dtype)
     return rf

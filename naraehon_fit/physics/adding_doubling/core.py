@@ -11,7 +11,7 @@ for a whole spectrum.
 from __future__ import annotations
 
 import functools
-from typing import NamedTuple
+from typing import NamedTuple, cast
 
 import jax
 import jax.numpy as jnp
@@ -99,5 +99,9 @@ def solve(
     shape = jnp.broadcast_shapes(*(a.shape for a in arrays))
     batched = tuple(a.ndim > 0 for a in arrays)
     flat = tuple(jnp.broadcast_to(a, shape).reshape(-1) if b else a for a, b in zip(arrays, batched, strict=True))
-    out = _solve_jit(flat, batched, n_quad=n_quad, delta_m=delta_m, rough=rough, layered=layered, boundary=boundary)
-    return SlabResponse(*(x.reshape(shape) for x in out))
+    out = cast(
+        SlabResponse,
+        _solve_jit(flat, batched, n_quad=n_quad, delta_m=delta_m, rough=rough, layered=layered, boundary=boundary),
+    )
+    fields: list[Array] = list(out)
+    return SlabResponse(*(jnp.reshape(x, shape) for x in fields))

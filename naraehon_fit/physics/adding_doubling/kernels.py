@@ -70,8 +70,8 @@ def azimuth_rule(m: Float[Array, ""], n_phi: int = N_PHI) -> tuple[Float[Array, 
     x = jnp.asarray(x, dtype)
     w = jnp.asarray(w, dtype)
     edges = [jnp.zeros_like(m), jnp.minimum(2.0 * m, jnp.pi), jnp.minimum(8.0 * m, jnp.pi), jnp.full_like(m, jnp.pi)]
-    nodes = []
-    weights = []
+    nodes: list[Array] = []
+    weights: list[Array] = []
     for lo, hi in itertools.pairwise(edges):
         nodes.append(lo + (hi - lo) * x)
         weights.append((hi - lo) * w / jnp.pi)

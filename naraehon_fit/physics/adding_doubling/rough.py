@@ -16,24 +16,26 @@ reciprocal kernel. A zero-weight node (the probe: the refracted incidence) has a
 into it) and a point column (a collimated beam). The lobe on the diagonal (within a bin) is not resolved by a
 point rule as m -> 0; the operators are therefore closed by their energy budget, which is exact:
 
-* from outside, a column j reflects 1 - rho_dt(mu_o) and transmits rho_dt(mu_o), rho_dt of Eq. (3)
-  (:func:`~naraehon_fit.physics.rho_dt.rho_dt`: shadowed light counts as transmitted, as in the dipole model);
-  transmission T = q offdiag(K_t) + diag(rho_dt - q sum offdiag(K_t)), q = rho_dt / sum(K_t) clipped to
-  [1/2, 2] (the BTDF's shape, its integral set to rho_dt; the rest, whatever the bins do not resolve, in the
-  refracted direction);
+* from outside, a column j reflects R(mu_o) and transmits T(mu_o): for the model's boundary ("eq3")
+  R = 1 - rho_dt and T = rho_dt of Eq. (3) (:func:`~naraehon_fit.physics.rho_dt.rho_dt`: shadowed light counts
+  as transmitted, as in the dipole model); for the lossy variants the microfacet BSDF's own budget
+  (:func:`.energy.boundary_budget`). Transmission T_down = K_t diag(q), q = T / sum(K_t): the BTDF's shape,
+  its integral set to the budget;
 * from inside, the transmission is its reciprocal, T_up[j, i] = T_down[i, j] w_j mu_j / (w_i mu_i), t_in its
-  column sums, and the reflection R = D offdiag(K_r) D + diag(1 - t_in - sum of the rest), D = sqrt(q) with
-  q = (1 - t_in) / sum(K_r): lossless and reciprocal.
+  column sums; the reflection is R_in = D K_r D, D the diagonal for which every column sums to its budget
+  (1 - t_in for "eq3": lossless; 1 - t_in - (1 - R - T) for the lossy variants, R and T the BSDF's own, so that
+  each direction loses what the BSDF loses), found by a symmetric Sinkhorn
+  scaling: reciprocal (R_in[i, j] w_j mu_j symmetric) and non-negative.
 
-As m -> 0 the off-diagonal terms vanish and the operators tend to the smooth boundary's diag(F), diag(1 - F).
-The beam's column is blended to the smooth refraction below m = M_SMOOTH (its point column is not resolved by
-the bins there).
+As m -> 0 the lobes shrink into the diagonal bins and the operators tend to the smooth boundary's diag(F),
+diag(1 - F). The beam's column is blended to the smooth refraction below m = M_SMOOTH (its point column is not
+resolved by the bins there).
 """
 
 from __future__ import annotations
 
 import functools
-from typing import Literal, NamedTuple
+from typing import Literal, NamedTuple, cast
 
 import jax
 import jax.numpy as jnp
@@ -222,7 +224,7 @@ def _symmetric_scaling(k: Array, target: Array) -> Array:
         ok = col > 0
         return jnp.sqrt(d * jnp.where(ok, target, 1.0) / jnp.where(ok, col, 1.0))
 
-    return jax.lax.fori_loop(0, SINKHORN_STEPS, step, jnp.ones_like(target))
+    return cast(Array, jax.lax.fori_loop(0, SINKHORN_STEPS, step, jnp.ones_like(target)))
 
 
 def _budget_out(mu_o: Array, m: Array, eta: Array, model: BoundaryModel) -> tuple[Array, Array]:
@@ -253,13 +255,19 @@ def rough_boundary(
     alpha = _blend(m)
     cone = quad.cone
     mu_o = jnp.where(cone, outside_cosine(quad.mu, eta), 1.0)
-    refl_out, trans_out = (jnp.where(cone, x, 0.0) for x in _budget_out(mu_o, m, eta, model))
+    # one evaluation of the budget for the nodes and the view direction (one trace of rho_dt to compile)
+    refl_all, trans_all = _budget_out(jnp.concatenate([mu_o, mu_view[None]]), m, eta, model)
+    refl_out = jnp.where(cone, refl_all[:-1], 0.0)
+    trans_out = jnp.where(cone, trans_all[:-1], 0.0)
     t_down = _transmission_down(quad, eta, m, trans_out, bins, alpha, shadowing)
     t_up = _transmission_up(quad, eta, m, t_down, bins, alpha, shadowing)
+    t_in = jnp.sum(t_up, axis=0)
     if model == "eq3":
-        refl_in = 1.0 - jnp.sum(t_up, axis=0)
+        refl_in = 1.0 - t_in
     else:
-        refl_in = boundary_budget(quad.mu, m, 1.0 / eta, shadowing)[0]
+        # the BSDF's own loss per direction, 1 - R - T, with the transmission that reciprocity gives
+        r_b, t_b = boundary_budget(quad.mu, m, 1.0 / eta, shadowing)
+        refl_in = jnp.clip(r_b + t_b - t_in, 0.0, 1.0)
     r_in = _reflection_inside(quad, eta, m, refl_in, bins, alpha, shadowing)
     r_out = jnp.diag(refl_out)
     top = Interface(r_down=r_out, t_down=t_down, r_up=r_in, t_up=t_up)
@@ -267,6 +275,6 @@ def rough_boundary(
     s, wts, _ = bins
     ker = transmission_kernel(s, mu_view, m, eta, shadowing=shadowing)
     view = 2.0 * jnp.pi * jnp.sum(ker * wts * s, axis=1)
-    trans_v = _budget_out(mu_view[None], m, eta, model)[1][0]
+    trans_v = trans_all[-1]
     q = alpha * _ratio(trans_v, jnp.sum(view))
     return RoughBoundary(top=top, bottom=bottom, view_bins=q * view, view_direct=trans_v - q * jnp.sum(view))

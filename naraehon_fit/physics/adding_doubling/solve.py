@@ -26,6 +26,7 @@ from typing import NamedTuple
 from jaxtyping import Array, ArrayLike, Float
 
 from naraehon_fit.physics.adding_doubling.core import solve
+from naraehon_fit.physics.adding_doubling.rough import BoundaryModel
 from naraehon_fit.physics.adding_doubling.stack import SubstrateLayer
 from naraehon_fit.physics.domain import check_range
 
@@ -117,6 +118,7 @@ def adding_doubling_reflectance(
     substrate_reflectance: ArrayLike | SubstrateLayer = 0.0,
     n_quad: int = DEFAULT_N_QUAD,
     delta_m: bool = True,
+    boundary: BoundaryModel = "eq3",
 ) -> AddingDoublingResult:
     r"""Reflectance and transmittance of a plane-parallel scattering slab by the adding-doubling method.
 
@@ -144,6 +146,10 @@ def adding_doubling_reflectance(
             or a :class:`~.stack.SubstrateLayer` (a scattering layer in optical contact under the slab).
         n_quad: number of quadrature nodes on the hemisphere (static, even; also the number of Legendre terms).
         delta_m: use the delta-M method for the phase function (static).
+        boundary: the rough boundary's variant (static; ignored for m=None): ``"eq3"`` (default: the V-cavity
+            of Eq. 6 with the energy budget of Eq. 3, shadowed light transmitted, as in the dipole model),
+            ``"vcavity"`` (shadowed light lost) or ``"smith"`` (Smith's shadowing, light lost: Mitsuba's
+            ``roughdielectric``, for parameters that a path tracer reproduces); :mod:`.rough`.
 
     Returns:
         An :class:`AddingDoublingResult` (fractions of the incident flux, shape of the broadcast inputs):
@@ -158,5 +164,5 @@ def adding_doubling_reflectance(
     check_range("mu_i", mu_i, 0.0, 1.0, lo_open=True)
     problem = problem_of(albedo, optical_thickness, g, eta, m, mu_i, 1.0, substrate_reflectance)
     layered = isinstance(substrate_reflectance, SubstrateLayer)
-    out = solve(problem, n_quad=n_quad, delta_m=delta_m, rough=m is not None, layered=layered)
+    out = solve(problem, n_quad=n_quad, delta_m=delta_m, rough=m is not None, layered=layered, boundary=boundary)
     return AddingDoublingResult(out.r_total, out.t_total, out.r_diffuse, out.t_diffuse)

@@ -82,13 +82,18 @@ def mean_path_factor(eta: ArrayLike) -> Float[Array, "..."]:
 def slab_albedo(optical_depth: ArrayLike, s_e: ArrayLike, s_i: ArrayLike) -> tuple[Array, Array]:
     r"""(w, 1 - w) of Hapke's equivalent slab with internal transmission Theta = exp(-optical_depth).
 
-    :math:`1 - w = (1 - S_e)(1 - \Theta)/(1 - S_i\Theta)`, computed with expm1 so that it stays exact for an
-    optical depth alpha_int <D> -> 0 (where 1 - w ~ (1 - S_e) alpha_int <D> / (1 - S_i)). Dimensionless.
+    :math:`w = S_e + (1 - S_e)(1 - S_i)\Theta/(1 - S_i\Theta)` and
+    :math:`1 - w = (1 - S_e)(1 - \Theta)/(1 - S_i\Theta)`, each from its own form (no cancellation: w near S_e
+    for a black grain, 1 - w with expm1 for an optical depth alpha_int <D> -> 0, where
+    1 - w ~ (1 - S_e) alpha_int <D> / (1 - S_i)). Dimensionless.
     """
     tau = jnp.asarray(optical_depth)
+    s_e, s_i = jnp.asarray(s_e), jnp.asarray(s_i)
     theta = jnp.exp(-tau)
-    one_minus_w = (1.0 - s_e) * (-jnp.expm1(-tau)) / (1.0 - s_i * theta)
-    return 1.0 - one_minus_w, one_minus_w
+    denominator = 1.0 - s_i * theta
+    w = s_e + (1.0 - s_e) * (1.0 - s_i) * theta / denominator
+    one_minus_w = (1.0 - s_e) * (-jnp.expm1(-tau)) / denominator
+    return w, one_minus_w
 
 
 def _below_one(z: Array) -> Array:
@@ -155,9 +160,9 @@ class HapkeLaw(GrainLaw):
         s_e, s_i = surface_reflection(eta)
         tau_ref = optical_depth_from_albedo(sigma_a_ref / sigma_t_ref, s_e, s_i)
         ratio = 1.0 / darkening_factor(d_um, d_ref_um, 1.0)  # d / d_ref
-        _, one_minus_w = slab_albedo(tau_ref * ratio, s_e, s_i)
+        w, one_minus_w = slab_albedo(tau_ref * ratio, s_e, s_i)
         sigma_t = sigma_t_ref / ratio
-        return sigma_t * one_minus_w, sigma_t - sigma_t * one_minus_w, 1.0
+        return sigma_t * one_minus_w, sigma_t * w, 1.0
 
     def intrinsic_absorption(
         self, sigma_a_ref: ArrayLike, sigma_s_ref: ArrayLike, eta: ArrayLike, d_ref_um: ArrayLike

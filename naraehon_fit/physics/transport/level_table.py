@@ -56,8 +56,11 @@ def chebyshev_coefficients(mu_i: float) -> np.ndarray:
     s = 0.5 * (_nodes(N_S) + 1.0)
     lo, hi = ETA_RANGE
     eta = lo + 0.5 * (hi - lo) * (_nodes(N_ETA) + 1.0)
-    albedo = 1.0 - s * s
-    values = np.asarray(exact_level(jnp.asarray(albedo[:, None]), jnp.asarray(eta[None, :]), mu_i), dtype=np.float64)
+    albedo = jnp.asarray(1.0 - s * s)
+    # one eta (N_S albedos) per call: a jitted solve of a much larger batch has been seen to hang on CPU
+    values = np.stack(
+        [np.asarray(exact_level(albedo, jnp.asarray(e), mu_i), dtype=np.float64) for e in eta], axis=1
+    )
     return _fit(values)
 
 
