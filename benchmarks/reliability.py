@@ -304,8 +304,9 @@ def kill_fit(trials: int, work: pathlib.Path, seed: int = 0) -> Probe:
     cache = work / "cache"
     cfg = fit_config(work)
     out = work / "fit_out"
+    _wait(fit_pigment(cfg, out, cache), "reference run (cold)", probe)
     t0 = time.perf_counter()
-    _wait(fit_pigment(cfg, out, cache), "reference run", probe)
+    _wait(fit_pigment(cfg, out, cache), "reference run (warm)", probe)  # the kills fall within a warm run
     duration = time.perf_counter() - t0
     reference = fitted_values(out)
     probe.notes.append(f"a warm run takes {duration:.1f} s")
@@ -401,7 +402,7 @@ PROBES = {
     "sampler": lambda n, w: kill_sampler(n, w),
     "fit": lambda n, w: kill_fit(n, w),
     "concurrent_fits": lambda n, w: concurrent_fits(3, w),
-    "damaged_cache": lambda n, w: damaged_cache(max(1, n // 4), w),
+    "damaged_cache": lambda n, w: damaged_cache(max(1, n // 5), w),
 }
 
 

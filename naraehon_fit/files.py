@@ -61,6 +61,9 @@ def _tmp_prefix(path: pathlib.Path) -> str:
 
 
 def _alive(pid: int) -> bool:
+    """Whether process ``pid`` of this host runs (on Windows always True: its os.kill would end the process)."""
+    if os.name == "nt":  # pragma: no cover - no POSIX signal 0 there; stale files are left
+        return True
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
@@ -93,7 +96,8 @@ def write_atomic(
 
     For writers that want a file name (OpenEXR, h5py). With ``keep_suffix`` the temporary file ends in
     ``.tmp`` + ``path``'s suffix, for libraries that choose the format by suffix; else it ends in ``.tmp``.
-    Returns ``path``.
+    Returns ``path``. An ``OSError`` on the way (a full disk, a read-only folder) is raised as
+    :class:`WriteFailed` naming ``path``, once the temporary file is removed; ``path`` is then unchanged.
     """
     path = pathlib.Path(path)
     suffix = ".tmp" + (path.suffix if keep_suffix else "")

@@ -361,6 +361,7 @@ def test_inputs_beyond_the_size_limit_devices_and_pipes_are_refused_before_readi
 
 
 @pytest.mark.slow
+@pytest.mark.filterwarnings("ignore::naraehon_fit.errors.FitWarning")  # the coarse 4-grain fit: a bound reached
 def test_full_disk_during_a_fit_exits_2_with_the_file_named(tmp_path, monkeypatch, capsys):
     """fit-pigment (in process) with every fsync failing with ENOSPC: exit 2, the message names the output file
     and the cause, no traceback, no fit.json and no temporary file left."""

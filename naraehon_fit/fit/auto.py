@@ -2,10 +2,11 @@
 
 The candidates are every registered grain law (:func:`naraehon_fit.physics.grains.law_names`) under each eta
 model (``scalar``, ``cauchy``), all with d_ref at the series' log-middle (the geometric mean of its smallest and
-largest grain size), beta free and every other option at its default. The rule: the lowest median CIEDE2000 of
-the cross-validated predictions of the fractions left out (:func:`naraehon_fit.fit.compare.rank_models`), then the
-lowest BIC. To keep the choice affordable it is made on a coarser wavelength grid (every ``selection_step_nm``,
-default 20 nm, over the fit's range); the chosen model is then fitted on the fit's own grid by the caller.
+largest grain size), beta free and every other option at its default. The rule: the fewest folds whose fit
+failed, then the lowest median CIEDE2000 of the cross-validated predictions of the fractions left out
+(:func:`naraehon_fit.fit.compare.rank_models`), then the lowest BIC. To keep the choice affordable it is made on
+a coarser wavelength grid (every ``selection_step_nm``, default 20 nm, over the fit's range); the chosen model is
+then fitted on the fit's own grid by the caller.
 
 Why the log-middle: under the ``scattering`` law d_ref is only where sigma_s'_ref and m_ref are quoted, and
 quoting them in the middle of the series keeps the roughness m = m_ref (d/d_ref)^beta inside its bounds at both
@@ -34,7 +35,8 @@ from naraehon_fit.spectra.measurement import Measurement
 __all__ = ["RULE", "RULE_FEW", "ModelChoice", "candidate_models", "choose_model", "log_middle_um", "selection_options"]
 
 RULE = (
-    "lowest median CIEDE2000 of the cross-validated predictions of the fractions left out, then lowest BIC; "
+    "fewest failed folds, then lowest median CIEDE2000 of the cross-validated predictions of the fractions left "
+    "out, then lowest BIC; "
     "candidates: every registered grain law x eta model (scalar, cauchy), d_ref at the log-middle of the series "
     "(geometric mean of the smallest and largest grain size), beta free"
 )

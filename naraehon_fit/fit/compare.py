@@ -102,8 +102,16 @@ class ModelScore:
 
     @property
     def cv_median_delta_e2000(self) -> float:
-        """The ranking score: median CIEDE2000 of the left-out predictions (infinite when anything failed)."""
+        """Median CIEDE2000 of the left-out predictions of the folds that converged (infinite without any)."""
         return math.inf if self.cv is None else self.cv.median_delta_e2000
+
+    @property
+    def rank_key(self) -> tuple[int, float, float]:
+        """(folds that failed, or every fold for a failed fit; the median left-out CIEDE2000; BIC): lower first."""
+        failed = (
+            10**6 if not isinstance(self.result, FitResult) else (0 if self.cv is None else len(self.cv.failed_folds))
+        )
+        return failed, self.cv_median_delta_e2000, self.bic
 
     @property
     def bic(self) -> float:
@@ -166,8 +174,8 @@ def rank_models(
     colour_difference: ColourDifference | None = None,
     cross_validated: bool = True,
 ) -> list[ModelScore]:
-    """Fit and cross-validate each model; best first: the lowest median CIEDE2000 of the left-out predictions,
-    then the lowest BIC (a model whose fit or any fold failed ranks after every model that predicted all).
+    """Fit and cross-validate each model; best first: the fewest failed folds (a failed whole-series fit last),
+    then the lowest median CIEDE2000 of the left-out predictions, then the lowest BIC.
 
     Arguments:
         measurements: the series (at least 3 grain fractions); models: the candidates; fit: the fit options.
@@ -181,7 +189,7 @@ def rank_models(
         if progress is not None:
             progress(f"model {i + 1}/{len(models)}: grain law {m.grain_law}, eta {m.eta_model}")
         out.append(_score(measurements, m, fit, k, progress, score, cross_validated))
-    return sorted(out, key=lambda s: (s.cv_median_delta_e2000, s.bic))
+    return sorted(out, key=lambda s: s.rank_key)
 
 
 def compare_models(

@@ -127,17 +127,16 @@ class CrossValidation:
 
     @property
     def median_delta_e2000(self) -> float:
-        """Median CIEDE2000 over the left-out predictions; infinite when a fold failed (nothing was predicted)."""
-        if self.failed_folds:
-            return math.inf
-        return float(np.median([p.delta_e2000 or 0.0 for p in self.predictions]))  # none is None here
+        """Median CIEDE2000 over the left-out predictions of the folds that converged (``failed_folds`` lists the
+        others); infinite when none did."""
+        de = [p.delta_e2000 for p in self.predictions if p.delta_e2000 is not None]
+        return float(np.median(de)) if de else math.inf
 
     @property
     def median_relative_rms(self) -> float:
-        """Median relative RMS over the left-out predictions; infinite when a fold failed."""
-        if self.failed_folds:
-            return math.inf
-        return float(np.median([p.relative_rms or 0.0 for p in self.predictions]))
+        """Median relative RMS over the left-out predictions of the folds that converged; infinite when none did."""
+        rel = [p.relative_rms for p in self.predictions if p.relative_rms is not None]
+        return float(np.median(rel)) if rel else math.inf
 
     def to_json(self) -> dict[str, Any]:
         """fit.json's ``cross_validation`` block (infinities are written as null)."""
@@ -282,6 +281,31 @@ def _fit_fold(series: list[Measurement], model: ModelOptions, fit: FitOptions, c
     return result
 
 
+def _run_folds(
+    problem: FitProblem,
+    folds: list[np.ndarray],
+    model: ModelOptions,
+    fit: FitOptions,
+    sigma0: float,
+    score: ColourDifference,
+    progress: Callable[[str], None] | None,
+) -> tuple[list[FoldPrediction], list[float], list[str]]:
+    """Every fold fitted and scored: (the predictions in the series' order, seconds per fold, warnings)."""
+    caught: list[str] = []
+    predictions: list[FoldPrediction] = []
+    per_fold = []
+    for j, idx in enumerate(folds):
+        if progress is not None:
+            left = ", ".join(f"{problem.d_um[i]:g} µm" for i in idx)
+            progress(f"cross-validation: fold {j + 1}/{len(folds)} (left out: {left})")
+        t1 = time.perf_counter()
+        result = _fit_fold(_masked_series(problem, sigma0, idx), model, fit, caught)
+        per_fold.append(time.perf_counter() - t1)
+        predictions += _score_fold(j, idx, problem, result, score)
+    predictions.sort(key=lambda p: p.index)
+    return predictions, per_fold, caught
+
+
 def cross_validate(
     measurements: Sequence[Measurement],
     model: ModelOptions | None = None,
@@ -307,7 +331,7 @@ def cross_validate(
 
     Returns:
         The :class:`CrossValidation`: one :class:`FoldPrediction` per measurement. A fold whose fit fails is
-        recorded as failed (its median is then infinite), not raised.
+        recorded as failed (no prediction; ``failed_folds``), not raised.
 
     Raises:
         InputError: fewer than 3 grain fractions, per-measurement instrument scales, bad input.
@@ -324,20 +348,9 @@ def cross_validate(
             progress("cross-validation: fitting the whole series")
         reference = fit_pigment(measurements, model, fit, progress=progress)
     fold_model, fold_fit = _fold_options(model, fit, reference.problem.param.d_ref_um)
-    score = colour_difference or default_colour_difference()
     sigma0 = max(reference.residual_scale, 1e-12 * float(np.max(np.abs(problem.y))))
-    caught: list[str] = []
-    predictions: list[FoldPrediction] = []
-    per_fold = []
-    for j, idx in enumerate(folds):
-        if progress is not None:
-            left = ", ".join(f"{problem.d_um[i]:g} µm" for i in idx)
-            progress(f"cross-validation: fold {j + 1}/{len(folds)} (left out: {left})")
-        t1 = time.perf_counter()
-        result = _fit_fold(_masked_series(problem, sigma0, idx), fold_model, fold_fit, caught)
-        per_fold.append(time.perf_counter() - t1)
-        predictions += _score_fold(j, idx, problem, result, score)
-    predictions.sort(key=lambda p: p.index)
+    score = colour_difference or default_colour_difference()
+    predictions, per_fold, caught = _run_folds(problem, folds, fold_model, fold_fit, sigma0, score, progress)
     return CrossValidation(
         scheme=scheme,
         n_folds=len(folds),

@@ -198,13 +198,19 @@ def profile_solver(problem: FitProblem, steps: int, profile_steps: int = 0) -> C
 
 
 def global_starts(
-    problem: FitProblem, fit: FitOptions, y: Float[Array, "n_meas n_wl"], w: Float[Array, "n_meas n_wl"]
+    problem: FitProblem,
+    fit: FitOptions,
+    y: Float[Array, "n_meas n_wl"],
+    w: Float[Array, "n_meas n_wl"],
+    template: Float[Array, " n"] | None = None,
 ) -> tuple[Float[Array, "keep n"], Float[Array, " points"], Float[Array, "points n"]]:
     """The global search (traced, inside the solve's program; see the module docstring).
 
     Arguments:
         problem: the prepared problem; fit: the fit options (``fit.global_search``).
         y, w: the data and weights on the fit grid, (n_meas, n_wl).
+        template: the data-driven start (:func:`start_theta`, computed here if None): the design points take
+            their instrument scales from it.
 
     Returns:
         (the ``keep`` thetas of lowest cost after the short solves, lowest first; every design point's cost
@@ -212,7 +218,7 @@ def global_starts(
     """
     gs = fit.global_search
     names, lo, hi = design_box(problem)
-    template = start_theta(problem, fit, y)
+    template = start_theta(problem, fit, y) if template is None else template
     u = lo + (hi - lo) * halton(gs.points, max(len(names), 1))[:, : len(names)]
     run = profile_solver(problem, gs.steps, gs.profile_steps)
 

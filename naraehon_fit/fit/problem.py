@@ -270,4 +270,5 @@ def prepare(measurements: Sequence[Measurement], model: ModelOptions, fit: FitOp
     _check_transport(model, measurements, labels)
     groups = _group_by_geometry(measurements, d_um, n_scales)
     method = resolve_rho_dt_method(model.rho_dt, [g.geometry for g in groups], _eta_interval(model, wl))
+    get_transport(model.transport).check_eta_interval(*_eta_interval(model, wl))
     return FitProblem(param, tuple(measurements), wl, y, weight, weighted, d_um, groups, labels, method)

@@ -107,7 +107,7 @@ class RunReport:
             "cost": self.cost,
             "predicted_decrease": self.predicted_decrease,
             "status": self.message,
-            "origin": self.origin,
+            **({"origin": self.origin} if self.origin else {}),
         }
 
 
@@ -123,8 +123,7 @@ class SolverReport:
         rank: the rank of the Jacobian at the solution under ``rcond``; n_parameters, n_data: its shape.
         global_search: what the global search did (``points``, ``keep``, ``steps``, ``profile_steps``,
             ``best_design_cost``: the lowest cost of its short solves, ``kept``: the design points that started
-            full solves), or None where it was off.
-        lowest_cost_checked: every point tried (runs, design points) was checked against the best run's cost.
+            full solves), or None where it was off (then absent from fit.json, as before the search existed).
     """
 
     runs: tuple[RunReport, ...]
@@ -143,7 +142,6 @@ class SolverReport:
     n_parameters: int
     n_data: int
     global_search: dict[str, Any] | None = None
-    lowest_cost_checked: bool = True
 
     @property
     def best_run(self) -> RunReport:
@@ -204,8 +202,7 @@ class SolverReport:
             "rcond": self.rcond,
             "n_parameters": self.n_parameters,
             "n_data": self.n_data,
-            "global_search": self.global_search,
-            "lowest_cost_checked": self.lowest_cost_checked,
+            **({"global_search": self.global_search} if self.global_search is not None else {}),
         }
 
 

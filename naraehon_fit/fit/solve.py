@@ -165,7 +165,7 @@ def make_solve(problem: FitProblem, fit: FitOptions) -> Callable:
         starts = jnp.concatenate([theta0[None, :] + offsets, extra], axis=0)
         profile_costs = jnp.zeros((0,), y.dtype)
         if search_enabled(problem, fit):
-            kept, profile_costs, _ = global_starts(problem, fit, y, w)
+            kept, profile_costs, _ = global_starts(problem, fit, y, w, theta0)
             starts = jnp.concatenate([starts, kept], axis=0)
         runs = _run_all(solvers, fn, starts, y, w, fit)
         best, decrease, stationary, ok = _pick_best(runs, problem, fit)

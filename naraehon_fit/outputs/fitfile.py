@@ -407,6 +407,7 @@ def _statistics(result, delta_e: np.ndarray) -> dict[str, Any]:
     }
 
 
+# long: the keyword per fit.json section or output file, each documented; the body is short
 def fit_document(
     result,
     *,

@@ -65,6 +65,7 @@ def _comparison_rows(comparison) -> list[dict[str, Any]] | None:
     return rows
 
 
+# long: the keyword per fit.json section or output file, each documented; the body is short
 def write_fit(
     result: Any,
     out_dir: str | os.PathLike,
@@ -128,6 +129,7 @@ def write_fit(
     return written
 
 
+# long: the keyword per fit.json section or output file, each documented; the body is short
 def save_fit(
     result: Any,
     out_dir: str | os.PathLike,

@@ -69,6 +69,11 @@ def law_terms(
 
     Returns:
         (sigma_s' multiplier, darkening factor), dimensionless.
+
+    Raises:
+        NotImplementedError: for a law that changes sigma_a with the size (it overrides
+            :meth:`~naraehon_fit.physics.grains.GrainLaw.coefficients`, e.g. ``hapke``): use
+            :func:`law_coefficients`.
     """
     g = get_law(law)
     if type(g).coefficients is not GrainLaw.coefficients:

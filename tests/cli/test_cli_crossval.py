@@ -71,6 +71,7 @@ def test_cross_validate_writes_the_block_and_cv_png(tmp_path):
     assert cv["scheme"] == "leave-one-out" and len(cv["folds"]) == 4
     sizes = sorted(f["grain_size_um"] for f in cv["folds"])
     assert sizes == sorted(s["grain_size_um"] for s in doc["spectra"])
+    assert cv["failed_folds"] == []
     assert cv["median_delta_e2000"] == pytest.approx(np.median([f["delta_e2000"] for f in cv["folds"]]))
     assert _png_size(out / "cv.png") == (800, 650)
     # second method: the 2nd fraction left out, predicted by a separate fit of the other three (d_ref fixed at

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from naraehon_fit import synth
-from naraehon_fit.errors import InputError
+from naraehon_fit.errors import FitWarning, InputError
 from naraehon_fit.fit import FitFailed, fit_grid, fit_pigment, prepare, residual_function
 from naraehon_fit.fit.options import FitOptions, ModelOptions
 from naraehon_fit.fit.parametrisation import AT_BOUND_TOL
@@ -217,7 +217,9 @@ def test_parameter_pushed_against_its_bound_is_reported_so():
     ms, truth = synth.make_series(PIGMENT, noise=False, seed=0)
     assert truth["eta"] > 1.5
     model = ModelOptions(grain_law="scattering", eta_bounds={"lo": 1.0, "hi": 1.5})
-    r = fit_pigment(ms[::2], model, FitOptions(wavelength_nm={"start": 400, "stop": 700, "step": 25}))
+    with pytest.warns(FitWarning, match="eta ended at its upper bound 1.5"):  # and warns (issue 18)
+        r = fit_pigment(ms[::2], model, FitOptions(wavelength_nm={"start": 400, "stop": 700, "step": 25}))
+    assert any(line.startswith("eta ended at its upper bound") for line in r.warnings)
     eta = r.quantities["eta"]
     assert float(eta.value) == pytest.approx(1.5, abs=0.01)
     assert int(eta.at_bound) == 1 and not bool(eta.determined) and np.isnan(eta.sigma)

@@ -123,9 +123,14 @@ def test_inside_transmittance_by_reciprocity():
 
 
 def test_smooth_limit_of_the_operators():
-    """m -> 0: the operators tend to the smooth Fresnel interface's diag(F), diag(1 - F): within 2e-3 at m = 0.003."""
+    """m -> 0: the operators tend to the smooth Fresnel interface's diag(F), diag(1 - F): within 2e-3 at m = 0.003
+    for the nodes farther than 0.02 in mu from the critical cosine, within 1e-2 for the one next to it (0.2 deg
+    from the critical angle, where facets of that slope already reflect totally)."""
     eta = 1.5
     quad, b = _boundary(16, eta, 0.003)
     smooth = fresnel_interface(quad, jnp.asarray(eta), slab_below=True)
+    far = np.abs(np.asarray(quad.mu) - float(quad.mu_c)) > 0.02
     for rough_op, smooth_op in zip(b.top, smooth, strict=True):
-        np.testing.assert_allclose(np.asarray(rough_op), np.asarray(smooth_op), atol=2e-3)
+        diff = np.abs(np.asarray(rough_op) - np.asarray(smooth_op))
+        assert diff.max() <= 1e-2
+        assert diff[np.ix_(far, far)].max() <= 2e-3

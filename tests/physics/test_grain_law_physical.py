@@ -194,7 +194,7 @@ def _peaks(eta_b: float, spot_mm: float | None, sigma_t_power: float, sizes) -> 
     s_e, s_i = surface_reflection(eta)
     d_ref = 50.0
     w, omw = slab_albedo(jnp.asarray(alpha) * mean_path_factor(eta) * d_ref * 1e-3, s_e, s_i)
-    sigma_t = 18.0 * (wl / 550.0) ** sigma_t_power
+    sigma_t = jnp.asarray(18.0 * (wl / 550.0) ** sigma_t_power)
     p = PigmentParameters(sigma_t * omw, sigma_t * w, eta, *(jnp.asarray(v) for v in (0.3, 0.0, 1.0, 0.0)),
                           d_ref_um=d_ref)  # fmt: skip
     geom = Geometry(incidence_deg=45.0, view_deg=0.0, spot_radius_mm=spot_mm)
@@ -228,13 +228,14 @@ def test_no_nan_at_the_edges(dtype):
         return jnp.sum(a / (a + s) + jnp.log(s))
 
     grad = jax.jit(jax.grad(total, argnums=(0, 1, 2, 3)))
+    forward = jax.jit(lambda sa, ss, eta, d: LAW.coefficients(d, 10.0, sa, ss, eta, None)[:2])
 
     sa = jnp.asarray([0.0, 1e-9, 1.0, 1e4, 1e8], dtype)
     ss = jnp.asarray([10.0, 10.0, 10.0, 10.0, 1e-3], dtype)
     for eta in (1.0, 1.0 + 1e-7, 1.5, 3.0):
         for d in (1e-6, 1e-2, 10.0, 1e5):
             eta_a, d_a = jnp.asarray(eta, dtype), jnp.asarray(d, dtype)
-            a, s, _ = LAW.coefficients(d_a, 10.0, sa, ss, eta_a, None)
+            a, s = forward(sa, ss, eta_a, d_a)
             assert a.dtype == dtype and s.dtype == dtype
             assert np.all(np.isfinite(a)) and np.all(np.isfinite(s)) and np.all(np.asarray(s) > 0)
             grads = grad(sa, ss, eta_a, d_a)
@@ -303,7 +304,7 @@ def test_start_inverts_the_law_exactly():
     sa = ss * (1 - albedo_ref) / albedo_ref
     d = np.array([3.0, 30.0, 90.0])
     alb = jnp.stack([_albedo(x, d_ref, sa, ss, eta)[0] for x in d])
-    np.testing.assert_allclose(LAW.reference_albedo(alb, d, d_ref, eta), albedo_ref, rtol=1e-10)
+    np.testing.assert_allclose(np.asarray(LAW.reference_albedo(alb, d, d_ref, eta)), albedo_ref, rtol=1e-10)
 
 
 @pytest.mark.slow

@@ -144,7 +144,12 @@ def test_adding_doubling_float32():
     g = Geometry(45.0, 0.0)
     r64 = reflectance_factor(g, SA, SS, 1.6, 0.3, transport="adding_doubling")
     r32 = reflectance_factor(
-        g, SA.astype(jnp.float32), SS.astype(jnp.float32), jnp.float32(1.6), jnp.float32(0.3), transport="adding_doubling"
+        g,
+        SA.astype(jnp.float32),
+        SS.astype(jnp.float32),
+        jnp.float32(1.6),
+        jnp.float32(0.3),
+        transport="adding_doubling",
     )
     assert r32.dtype == jnp.float32
     np.testing.assert_allclose(np.asarray(r32), np.asarray(r64), rtol=2e-4)

@@ -32,11 +32,14 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
+from naraehon_fit.errors import InputError
 from naraehon_fit.physics.adding_doubling import adding_doubling_reflectance
+from naraehon_fit.physics.domain import check_range
 from naraehon_fit.physics.geometry import Geometry
 from naraehon_fit.physics.microfacet import Normalization
 from naraehon_fit.physics.rho_dt import Method, rho_dt, rho_dt_hemispherical_average
 from naraehon_fit.physics.transport.base import Transport
+from naraehon_fit.physics.transport.level_table import ETA_RANGE, tabulated_level
 from naraehon_fit.physics.transport.registry import register
 
 __all__ = ["AddingDoublingTransport", "adding_doubling_level"]
@@ -65,7 +68,8 @@ def adding_doubling_level(albedo: ArrayLike, eta: ArrayLike, mu_i: float = 1.0) 
         R_AD, dimensionless (1 / t̄ at alpha' = 1, where all the light that enters comes back), broadcast over
         ``albedo`` and ``eta``.
     """
-    return exact_level(jnp.asarray(albedo), jnp.asarray(eta), float(mu_i))
+    level: Array = exact_level(jnp.asarray(albedo), jnp.asarray(eta), float(mu_i))
+    return level
 
 
 @functools.partial(jax.jit, static_argnames=("mu_i",))
@@ -117,5 +121,17 @@ class AddingDoublingTransport(Transport):
     def level(
         self, sigma_a: ArrayLike, sigma_s_prime: ArrayLike, eta: ArrayLike, mu_i: float = 1.0
     ) -> Float[Array, "..."]:
-        """R_AD(alpha', eta, mu_i) of :func:`adding_doubling_level`, alpha' = sigma_s' / (sigma_a + sigma_s')."""
-        return adding_doubling_level(_albedo(sigma_a, sigma_s_prime), eta, mu_i)
+        """R_AD(alpha', eta, mu_i), alpha' = sigma_s' / (sigma_a + sigma_s'), from the solver's Chebyshev
+        interpolant (:func:`~naraehon_fit.physics.transport.level_table.tabulated_level`; within 1e-4 relative of
+        :func:`adding_doubling_level`, 3e-5 for eta >= 1.05), eta in [1, 3]."""
+        check_range("eta", eta, *ETA_RANGE)
+        return tabulated_level(_albedo(sigma_a, sigma_s_prime), eta, mu_i)
+
+    def check_eta_interval(self, lo: float, hi: float, *, key: str = "model.eta_bounds") -> None:
+        """Raise :class:`~naraehon_fit.InputError` unless [lo, hi] lies in the interpolant's eta range [1, 3]."""
+        if lo < ETA_RANGE[0] or hi > ETA_RANGE[1]:
+            raise InputError(
+                f"model.transport {self.name!r} covers eta in [{ETA_RANGE[0]:g}, {ETA_RANGE[1]:g}]; the fit's eta "
+                f"can take [{lo:g}, {hi:g}]",
+                key=key,
+            )

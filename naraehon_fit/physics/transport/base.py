@@ -67,6 +67,10 @@ class Transport(abc.ABC):
                 file=file,
             )
 
+    def check_eta_interval(self, lo: float, hi: float, *, key: str = "model.eta_bounds") -> None:
+        """Raise :class:`~naraehon_fit.InputError` (naming ``key``) if the fit's eta can leave the transport's
+        domain [lo, hi] (no limit by default)."""
+
     @abc.abstractmethod
     def subsurface(
         self,

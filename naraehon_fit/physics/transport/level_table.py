@@ -38,8 +38,8 @@ def _nodes(n: int) -> np.ndarray:
 def _fit(values: np.ndarray) -> np.ndarray:
     """Chebyshev coefficients c_jk of the values on the node grid (discrete orthogonality of T_j at the nodes)."""
     n, m = values.shape
-    tx = np.cos(np.outer(np.arange(n), math.pi * (np.arange(n) + 0.5) / n))  # T_j(x_a)
-    ty = np.cos(np.outer(np.arange(m), math.pi * (np.arange(m) + 0.5) / m))
+    tx = np.cos(np.arange(n, dtype=np.float64)[:, None] * (math.pi * (np.arange(n) + 0.5) / n)[None, :])  # T_j(x_a)
+    ty = np.cos(np.arange(m, dtype=np.float64)[:, None] * (math.pi * (np.arange(m) + 0.5) / m)[None, :])
     c = (2.0 / n) * (2.0 / m) * (tx @ values @ ty.T)
     c[0, :] *= 0.5
     c[:, 0] *= 0.5
@@ -58,9 +58,7 @@ def chebyshev_coefficients(mu_i: float) -> np.ndarray:
     eta = lo + 0.5 * (hi - lo) * (_nodes(N_ETA) + 1.0)
     albedo = jnp.asarray(1.0 - s * s)
     # one eta (N_S albedos) per call: a jitted solve of a much larger batch has been seen to hang on CPU
-    values = np.stack(
-        [np.asarray(exact_level(albedo, jnp.asarray(e), mu_i), dtype=np.float64) for e in eta], axis=1
-    )
+    values = np.stack([np.asarray(exact_level(albedo, jnp.asarray(e), mu_i), dtype=np.float64) for e in eta], axis=1)
     return _fit(values)
 
 
