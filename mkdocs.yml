@@ -18,6 +18,7 @@ nav:
       - naraehon_fit.optics: reference/optics.md
       - naraehon_fit.physics: reference/physics.md
       - naraehon_fit.physics.grains: reference/grains.md
+      - naraehon_fit.physics.transport: reference/transport.md
       - naraehon_fit.library: reference/library.md
 markdown_extensions:
   - tables

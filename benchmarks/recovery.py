@@ -168,8 +168,11 @@ def _plan(n: int, per_shape: int, seed: int, step_nm: float) -> list[tuple[box.S
     return [(s, min(per_shape, n - i * per_shape)) for i, s in enumerate(shapes)]
 
 
-def run_battery(plan, seed: int, workers: int, cache_dir: str) -> list[dict[str, Any]]:
-    """Every case of the plan, with a rich progress bar on standard error."""
+def run_battery(
+    plan, seed: int, workers: int, cache_dir: str, partial: pathlib.Path | None = None
+) -> list[dict[str, Any]]:
+    """Every case of the plan, with a rich progress bar on standard error; each row is also appended to
+    ``partial`` (JSON lines) as it comes, so that an interrupted battery keeps what it measured."""
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -188,6 +191,9 @@ def run_battery(plan, seed: int, workers: int, cache_dir: str) -> list[dict[str,
         def done(row: dict[str, Any]) -> None:
             miss = f"MISS ({row['cause']})" if row["miss"] else "ok"
             bar.update(task, advance=1, last=f"{row['case']} {row['law']} {row['geometry_kind']}: {miss}")
+            if partial is not None:
+                with partial.open("a") as f:
+                    f.write(json.dumps(row) + "\n")
 
         if workers <= 1:
             _enable_cache(cache_dir)
@@ -210,6 +216,29 @@ def _write_json(path: pathlib.Path, payload: dict[str, Any]) -> None:
     os.replace(tmp, path)
 
 
+def _report(rows: list[dict[str, Any]], wall: float, out: pathlib.Path, settings: dict[str, Any]) -> None:
+    """recovery.json, recovery.png, the rich table (standard error) and the Markdown section (standard output)."""
+    summary = summarise(rows, wall, settings)
+    _write_json(out / "recovery.json", {"summary": summary, "box": box.BOX, "cases": rows})
+    png = plot(rows, out / "recovery.png")
+    console_table(summary)
+    shown = out.resolve().relative_to(REPO) if out.resolve().is_relative_to(REPO) else out
+    print(markdown(summary, rows, shown, None if png is None else shown / png.name))
+
+
+def _summarise_only(partial: pathlib.Path, out: pathlib.Path, a: argparse.Namespace) -> int:
+    """The report of the rows already in ``partial`` (an interrupted battery): wall time = the sum of fit times."""
+    rows = sorted(
+        (json.loads(line) for line in partial.read_text().splitlines() if line.strip()), key=lambda r: r["case"]
+    )
+    out.mkdir(parents=True, exist_ok=True)
+    settings = {k: getattr(a, k) for k in ("n", "truths_per_shape", "seed", "step", "workers", "quick")}
+    settings["n"] = len({(r["shape"], r["truth"]["attempt"], r["case"][:-1]) for r in rows})
+    settings["partial"] = str(partial)
+    _report(rows, float(sum(r["time_s"] for r in rows)), out, settings)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m benchmarks.recovery", description=(__doc__ or "").splitlines()[0])
     ap.add_argument("--n", type=int, default=200, help="number of truths (default %(default)s)")
@@ -220,7 +249,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cache-dir", default=None, help="JAX compilation cache (default: a fresh temporary one)")
     ap.add_argument("--out", default=str(REPO / "out" / "recovery"), help="folder of recovery.json/.png")
     ap.add_argument("--quick", action="store_true", help="6 truths on a 30 nm grid: proves the pipeline only")
+    ap.add_argument("--summarise", default=None, help="no fits: summarise the rows of a (partial) JSON-lines file")
     a = ap.parse_args(argv)
+    if a.summarise:
+        return _summarise_only(pathlib.Path(a.summarise), pathlib.Path(a.out), a)
     if a.quick:
         a.n, a.truths_per_shape, a.step = 6, 3, 30.0
     out = pathlib.Path(a.out)
@@ -228,15 +260,13 @@ def main(argv: list[str] | None = None) -> int:
     plan = _plan(a.n, a.truths_per_shape, a.seed, a.step)
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="recovery-jax-") as tmp:
-        rows = run_battery(plan, a.seed, a.workers, a.cache_dir or tmp)
+        partial = out / "recovery.partial.jsonl"
+        partial.unlink(missing_ok=True)
+        rows = run_battery(plan, a.seed, a.workers, a.cache_dir or tmp, partial)
         _disable_cache()
     wall = time.perf_counter() - t0
     settings = {k: getattr(a, k) for k in ("n", "truths_per_shape", "seed", "step", "workers", "quick")}
-    summary = summarise(rows, wall, settings)
-    _write_json(out / "recovery.json", {"summary": summary, "box": box.BOX, "cases": rows})
-    png = plot(rows, out / "recovery.png")
-    console_table(summary)
-    print(markdown(summary, rows, out, png))
+    _report(rows, wall, out, settings)
     return 0
 
 

@@ -262,7 +262,7 @@ def _closed_form(name: str, d: float, d_ref: float, exponent: float) -> tuple[fl
         "paper": (1.0, ratio),
         "power": (1.0, ratio**exponent),
         "scattering": (ratio**exponent, 1.0),
-        "hapke": (ratio, 1.0),  # its terms are its weak-absorption limit (gamma = 1); the exact map is coefficients
+        "hapke": (ratio**exponent, 1.0),  # its terms are its weak-absorption limit; the exact map is coefficients
     }
     if name not in forms:
         pytest.fail(f"grain law {name!r} has no closed form in tests/test_package.py::_closed_form")

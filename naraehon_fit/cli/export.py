@@ -46,6 +46,11 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--colour", choices=("spectral", "rgb", "both"), default=None, help="override the colour mode")
     ap.add_argument("--out", required=True, help="output file (json) or folder (other formats)")
     ap.add_argument("--quiet", action="store_true", help="no progress display and no list of the files written")
+    ap.add_argument(
+        "--remap",
+        action="store_true",
+        help="a dipole fit: re-fit the render albedo so that adding-doubling (a path tracer's transport) renders it",
+    )
     return ap
 
 
@@ -58,7 +63,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         scene = load_scene(args.scene) if args.scene else None
         with _progress_display(args.quiet) as progress:
-            written = export(args.fit, args.out, fmt=args.format, scene=scene, colour=args.colour, progress=progress)
+            written = export(
+                args.fit,
+                args.out,
+                fmt=args.format,
+                scene=scene,
+                colour=args.colour,
+                progress=progress,
+                remap=args.remap,
+            )
     except InputError as e:
         print_error(PROG, "error", e, rich=False)
         return 2

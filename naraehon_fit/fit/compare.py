@@ -7,6 +7,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -91,7 +92,8 @@ class ModelScore:
     Attributes:
         model: the model options; result: the whole-series fit or its failure; cv: its cross-validation (None
         when the whole-series fit failed); fitted_delta_e2000: CIEDE2000 per measurement of the whole-series fit.
-        time_s: seconds for the fit and its folds.
+        time_s: seconds for the fit and its folds; warnings: those the whole-series fit raised (each once; the
+        folds' are in ``cv.warnings``).
     """
 
     model: ModelOptions
@@ -99,6 +101,7 @@ class ModelScore:
     cv: CrossValidation | None
     fitted_delta_e2000: np.ndarray | None
     time_s: float
+    warnings: tuple[str, ...] = ()
 
     @property
     def cv_median_delta_e2000(self) -> float:
@@ -122,7 +125,8 @@ class ModelScore:
         r = self.result
         row: dict[str, Any] = {"law": self.model.grain_law, "eta_model": self.model.eta_model}
         if isinstance(r, FitFailed):
-            return {**row, "converged": False, "status": r.status or str(r), "cost": None, "bic": None}
+            status = r.status or str(r)
+            return {**row, "converged": False, "status": status, "cost": None, "bic": None, "message": str(r)}
         de = self.fitted_delta_e2000
         cv = self.cv_median_delta_e2000
         return {
@@ -138,6 +142,7 @@ class ModelScore:
             "cv_failed_folds": [] if self.cv is None else self.cv.failed_folds,
             "steps": r.solver["steps"],
             "time_s": self.time_s,
+            "warnings": list(self.warnings),
         }
 
 
@@ -151,17 +156,23 @@ def _score(
     cross_validated: bool = True,
 ) -> ModelScore:
     t0 = time.perf_counter()
-    try:
-        result = fit_pigment(measurements, model, fit, progress=progress)
-    except FitFailed as e:
-        return ModelScore(model, e, None, None, time.perf_counter() - t0)
+    with warnings.catch_warnings(record=True) as caught:  # a candidate's warnings are part of its score
+        warnings.simplefilter("always")
+        try:
+            result = fit_pigment(measurements, model, fit, progress=progress)
+        except FitFailed as e:
+            return ModelScore(model, e, None, None, time.perf_counter() - t0, _messages(caught))
     de = np.atleast_1d(colour_difference(result.wavelength_nm, result.model_spectra, result.problem.y))
-    if not cross_validated:
-        return ModelScore(model, result, None, de, time.perf_counter() - t0)
-    cv = cross_validate(
-        measurements, model, fit, reference=result, k=k, progress=progress, colour_difference=colour_difference
-    )
-    return ModelScore(model, result, cv, de, time.perf_counter() - t0)
+    cv = None
+    if cross_validated:
+        cv = cross_validate(
+            measurements, model, fit, reference=result, k=k, progress=progress, colour_difference=colour_difference
+        )
+    return ModelScore(model, result, cv, de, time.perf_counter() - t0, _messages(caught))
+
+
+def _messages(records: list[warnings.WarningMessage]) -> tuple[str, ...]:
+    return tuple(dict.fromkeys(str(r.message) for r in records))
 
 
 def rank_models(

@@ -82,11 +82,18 @@ def _albedo_logits(law: GrainLaw, m: ModelOptions, est, x: np.ndarray, eta_j, dt
     """(logit alpha'(lambda) at d_ref, the law's exponent) from the diffuse levels ``est`` of the grains."""
     xc = x - x.mean()
     sxx = float(xc @ xc)
-    # A law that inverts its own size relation (e.g. hapke) gives alpha'(d_ref) from every grain's albedo (sizes
-    # passed relative to d_ref: d/d_ref = exp(-x)).
-    ref = law.reference_albedo(albedo_from_total(jnp.clip(est, 1e-4, 0.95), eta_j), np.exp(-x), 1.0, eta_j)
+    # A law that inverts its own size relation (e.g. hapke) gives alpha'(d_ref) and its exponent from every grain's
+    # albedo (sizes passed relative to d_ref: d/d_ref = exp(-x)); a fixed exponent is passed, not estimated.
+    name = law.exponent
+    fixed = None if name is None or name not in m.fixed else m.fixed[name]
+    alb = albedo_from_total(jnp.clip(est, 1e-4, 0.95), eta_j)
+    ref = law.reference_albedo(alb, np.exp(-x), 1.0, eta_j, fixed)
     if ref is not None:
-        return logit(jnp.clip(ref, 1e-9, 1 - 1e-9)), _exponent(law, m, None, xc, 0.0, dt)
+        exponent = ref[1]
+        if name is not None and fixed is None:
+            b: Bounds = getattr(m, f"{name}_bounds")
+            exponent = jnp.clip(exponent, b.lo + 0.01 * (b.hi - b.lo), b.hi - 0.01 * (b.hi - b.lo))
+        return logit(jnp.clip(ref[0], 1e-9, 1 - 1e-9)), jnp.asarray(exponent, dt)
     if law.acts_on == "scattering":
         # sigma_s'(d) = sigma_s'_ref (d_ref/d)^gamma at fixed sigma_a: the odds alpha'/(1 - alpha') of each grain
         # are the reference odds times (d_ref/d)^gamma, a straight line in log(d_ref/d): pooled slope = gamma.

@@ -202,6 +202,7 @@ def export(
     format: str | None = None,
     scene: Any = None,
     colour: str | None = None,
+    remap: bool = False,
 ) -> list[pathlib.Path]:
     """``fit-pigment export`` from Python: fits -> the JSON parameter library, renderer files and OpenEXR tables.
 
@@ -215,6 +216,9 @@ def export(
             in µm, the latter predicted by the fitted grain law --, renderer, colour mode, tables), or None for
             every pigment at its measured grains.
         colour: ``spectral``, ``rgb`` or ``both``, overriding the scene's and the format's default.
+        remap: for a fit made with the dipole, re-fit the render albedo so that adding-doubling, the transport a
+            path tracer solves, reproduces the fit (``fit-pigment export --remap``); without it the renderer files
+            say by how much a path tracer will differ.
 
     Returns:
         The files written. The library's quantities are in mm^-1 (sigma_a, sigma_s'), µm (grain sizes), nm
@@ -231,5 +235,5 @@ def export(
         fits = [fits]
     if scene is not None and not isinstance(scene, Scene):
         scene = load_scene(scene)
-    written = _export([os.fspath(f) for f in fits], os.fspath(out), fmt=format, scene=scene, colour=colour)
+    written = _export([os.fspath(f) for f in fits], os.fspath(out), fmt=format, scene=scene, colour=colour, remap=remap)
     return [pathlib.Path(p) for p in written]

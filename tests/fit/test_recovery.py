@@ -126,7 +126,7 @@ def test_truths_inside_the_box():
     clean = np.stack([y for _, _, y in box.spectra(truth)])
     assert clean.min() >= lo and clean.max() <= hi
     assert all(m.sample["synthetic"] and m.provenance is not None for m in ms)
-    assert all(np.allclose(m.std, box.NOISE_REL * y) for m, y in zip(ms, clean, strict=True))
+    assert all(m.std is not None and np.allclose(m.std, box.NOISE_REL * y) for m, y in zip(ms, clean, strict=True))
 
 
 def test_unknown_exponent_gets_a_default_box():

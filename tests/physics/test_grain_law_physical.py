@@ -125,11 +125,12 @@ def test_law_limits_in_grain_size():
     np.testing.assert_allclose(w_large, s_e, rtol=1e-12)
     weak_a, weak_s = jnp.array([1e-7]), jnp.array([50.0])
     for d in (2.0, 200.0):
-        _, a, s = _albedo(d, d_ref, weak_a, weak_s, eta)
-        s_mult, dark = LAW.terms(d, d_ref, None)
-        assert float(a[0]) == pytest.approx(1e-7, rel=1e-5) and dark == 1.0
-        assert float(s[0]) == pytest.approx(50.0 * float(s_mult), rel=1e-6)
-        assert float(s_mult) == pytest.approx(d_ref / d, rel=1e-14)
+        for gamma in (None, 1.0, 0.4):
+            a, s, _ = LAW.coefficients(d, d_ref, weak_a, weak_s, eta, gamma)
+            s_mult, dark = LAW.terms(d, d_ref, gamma)
+            assert float(a[0]) == pytest.approx(1e-7, rel=1e-5) and dark == 1.0
+            assert float(s[0]) == pytest.approx(50.0 * float(s_mult), rel=1e-6)
+            assert float(s_mult) == pytest.approx((d_ref / d) ** (1.0 if gamma is None else gamma), rel=1e-14)
 
 
 def test_inversion_round_trips():
@@ -178,7 +179,7 @@ def test_crossover_expressible_with_the_roughness_law():
         m_ref=jnp.asarray(0.3),
         beta=jnp.asarray(-1.0),
         k=jnp.asarray(1.0),
-        gamma=jnp.asarray(0.0),
+        gamma=jnp.asarray(1.0),
         d_ref_um=40.0,
     )
     fine, coarse = (np.asarray(predict_spectrum(p, geom, d, "hapke")) for d in (5.0, 200.0))
@@ -195,7 +196,7 @@ def _peaks(eta_b: float, spot_mm: float | None, sigma_t_power: float, sizes) -> 
     d_ref = 50.0
     w, omw = slab_albedo(jnp.asarray(alpha) * mean_path_factor(eta) * d_ref * 1e-3, s_e, s_i)
     sigma_t = jnp.asarray(18.0 * (wl / 550.0) ** sigma_t_power)
-    p = PigmentParameters(sigma_t * omw, sigma_t * w, eta, *(jnp.asarray(v) for v in (0.3, 0.0, 1.0, 0.0)),
+    p = PigmentParameters(sigma_t * omw, sigma_t * w, eta, *(jnp.asarray(v) for v in (0.3, 0.0, 1.0, 1.0)),
                           d_ref_um=d_ref)  # fmt: skip
     geom = Geometry(incidence_deg=45.0, view_deg=0.0, spot_radius_mm=spot_mm)
     return [
@@ -286,7 +287,7 @@ def test_wavelengths_stay_independent():
     geom = Geometry(incidence_deg=45.0, view_deg=0.0, spot_radius_mm=0.5)
 
     def spectrum(sa, ss):
-        p = PigmentParameters(sa, ss, *(jnp.asarray(v) for v in (1.6, 0.3, -0.5, 1.0, 0.0)), d_ref_um=20.0)
+        p = PigmentParameters(sa, ss, *(jnp.asarray(v) for v in (1.6, 0.3, -0.5, 1.0, 0.8)), d_ref_um=20.0)
         return predict_spectrum(p, geom, 60.0, "hapke", rho_dt_method="table")
 
     for jac in jax.jit(jax.jacfwd(spectrum, argnums=(0, 1)))(sa, ss):
@@ -296,25 +297,31 @@ def test_wavelengths_stay_independent():
 
 
 def test_start_inverts_the_law_exactly():
-    """reference_albedo pools each grain's alpha_int <D> scaled to d_ref: for albedos made by the law itself it
-    returns alpha'(d_ref) (relative 1e-10)."""
+    """reference_albedo pools each grain's alpha_int <D> over the sizes: for albedos made by the law itself it
+    returns alpha'(d_ref) (relative 1e-10) and the law's gamma (1e-10), estimated or given."""
     eta, d_ref = 1.5, 30.0
     albedo_ref = jnp.array([0.3, 0.7, 0.95, 0.9999])
     ss = jnp.full(4, 20.0)
     sa = ss * (1 - albedo_ref) / albedo_ref
     d = np.array([3.0, 30.0, 90.0])
-    alb = jnp.stack([_albedo(x, d_ref, sa, ss, eta)[0] for x in d])
-    np.testing.assert_allclose(np.asarray(LAW.reference_albedo(alb, d, d_ref, eta)), albedo_ref, rtol=1e-10)
+    for gamma in (1.0, 0.4, 1.7):
+        alb = jnp.stack([LAW.coefficients(x, d_ref, sa, ss, eta, gamma)[1] for x in d])
+        alb = alb / jnp.stack([sum(LAW.coefficients(x, d_ref, sa, ss, eta, gamma)[:2]) for x in d])
+        for given in (None, gamma):
+            ref, g = LAW.reference_albedo(alb, d, d_ref, eta, given)
+            np.testing.assert_allclose(np.asarray(ref), albedo_ref, rtol=1e-10)
+            assert float(g) == pytest.approx(gamma, rel=1e-10)
 
 
 @pytest.mark.slow
 def test_fit_recovers_a_truth_of_the_law():
-    """Noise-free spectra made by the law (3 grains 5-80 µm, 45/0 deg, 0.5 mm spot, 7 wavelengths) are fitted
-    back to relative RMS <= 1e-5 per spectrum, with eta and beta recovered to 1e-3. (Slow: ~30 s of CPU.)"""
+    """Noise-free spectra made by the law (3 grains 5-80 µm, 45/0 deg, 0.5 mm spot, 7 wavelengths, gamma = 0.7)
+    are fitted back to relative RMS <= 1e-5 per spectrum, with eta, beta and gamma recovered to 1e-3. (Slow: ~30 s
+    of CPU.)"""
     wl = np.arange(400.0, 701.0, 50.0)
     sa = 2.0 + 30.0 * np.exp(-(((wl - 620.0) / 60.0) ** 2))
     ss = 60.0 * (wl / 550.0) ** -1.0
-    truth = PigmentParameters(jnp.asarray(sa), jnp.asarray(ss), *(jnp.asarray(v) for v in (1.55, 0.25, 0.4, 1.0, 0.0)),
+    truth = PigmentParameters(jnp.asarray(sa), jnp.asarray(ss), *(jnp.asarray(v) for v in (1.55, 0.25, 0.4, 1.0, 0.7)),
                               d_ref_um=20.0)  # fmt: skip
     geom = Geometry(incidence_deg=45.0, view_deg=0.0, spot_radius_mm=0.5)
     ms = [
@@ -328,3 +335,4 @@ def test_fit_recovers_a_truth_of_the_law():
     assert np.all(rel <= 1e-5), rel
     assert float(r.quantities["eta"].value) == pytest.approx(1.55, abs=1e-3)
     assert float(r.quantities["beta"].value) == pytest.approx(0.4, abs=1e-3)
+    assert float(r.quantities["gamma"].value) == pytest.approx(0.7, abs=1e-3)

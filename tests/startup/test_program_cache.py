@@ -16,6 +16,7 @@ from naraehon_fit.fit import FitFailed, fit_pigment
 from naraehon_fit.fit.options import FitOptions, ModelOptions
 from naraehon_fit.fit.solve import gauss_newton_decrease as _gauss_newton_decrease
 from naraehon_fit.startup import programs as _program_cache
+from naraehon_fit.startup.jax_cache import CacheWarning
 
 MODEL = ModelOptions(grain_law="scattering")
 FIT = FitOptions(solver="lm", wavelength_nm={"start": 400, "stop": 700, "step": 50})
@@ -58,7 +59,8 @@ def test_cached_program_reproduces_a_fresh_trace(series, tmp_path, monkeypatch):
     monkeypatch.setattr(_program_cache, "program_cache_dir", lambda: tmp_path)
     (path,) = tmp_path.glob("*.jaxexport")
     path.write_bytes(b"not a program")
-    again = fit_pigment(series, MODEL, FIT)
+    with pytest.warns(CacheWarning, match="damaged"):
+        again = fit_pigment(series, MODEL, FIT)
     assert again.solver["program_cache"] == "stored"
     _same(fresh, again)
 

@@ -25,6 +25,7 @@ from pydantic.json_schema import SkipJsonSchema
 from naraehon_fit.errors import InputError
 from naraehon_fit.jsonio import read_json
 from naraehon_fit.physics.grains import grain_size_um, law_names
+from naraehon_fit.physics.transport import transport_names
 
 __all__ = [
     "CONVENTIONS",
@@ -206,8 +207,8 @@ class PigmentEntry(_Entry):
     grains: list[GrainEntry]
     #: the fit's transport (fit.json ``model.transport``) and the one the render media are made for: the same,
     #: or ``adding_doubling`` for a dipole fit re-mapped (``fit-pigment export --remap``)
-    transport: Literal["dipole", "adding_doubling"] = "dipole"
-    render_transport: Literal["dipole", "adding_doubling"] = "dipole"
+    transport: Annotated[str, Field(json_schema_extra={"enum": list(transport_names())})] = "dipole"
+    render_transport: Annotated[str, Field(json_schema_extra={"enum": list(transport_names())})] = "dipole"
 
     @pydantic.field_validator("grain_law")
     @classmethod

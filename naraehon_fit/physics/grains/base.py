@@ -139,9 +139,14 @@ class GrainLaw(abc.ABC):
         return sigma_a_ref, jnp.asarray(sigma_s_ref) * s_mult, dark
 
     def reference_albedo(
-        self, albedo: Float[Array, "n_meas n_wl"], d_um: ArrayLike, d_ref_um: float, eta: ArrayLike
-    ) -> Float[Array, " n_wl"] | None:
-        """The data-driven start's reduced albedo alpha'(lambda) at d_ref from each grain's albedo, or None.
+        self,
+        albedo: Float[Array, "n_meas n_wl"],
+        d_um: ArrayLike,
+        d_ref_um: float,
+        eta: ArrayLike,
+        exponent: ArrayLike | None = None,
+    ) -> tuple[Float[Array, " n_wl"], Float[Array, ""]] | None:
+        """The data-driven start's (alpha'(lambda) at d_ref, the law's exponent) from each grain's albedo, or None.
 
         None (the default) leaves it to the generic start (:mod:`naraehon_fit.fit.start`), which reads the law's
         exponent off the albedo's log-odds or the log diffuse level (:attr:`acts_on`). A law whose albedo
@@ -152,8 +157,9 @@ class GrainLaw(abc.ABC):
             d_um: the grain sizes, µm, (n_meas,).
             d_ref_um: the reference size, µm.
             eta: the start's relative refractive index.
+            exponent: the law's exponent when it is fixed (then used, not estimated), else None.
         """
-        del albedo, d_um, d_ref_um, eta
+        del albedo, d_um, d_ref_um, eta, exponent
         return None
 
     @property

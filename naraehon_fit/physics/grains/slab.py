@@ -33,6 +33,7 @@ series is darker when finer (hematite in the visible), only the boundary's rough
 
 from __future__ import annotations
 
+import math
 from typing import ClassVar, Literal
 
 import jax.numpy as jnp
@@ -135,15 +136,15 @@ class HapkeLaw(GrainLaw):
 
     name: ClassVar[str] = "hapke"
     summary: ClassVar[str] = "Hapke's equivalent slab: w(d) from alpha_int(lambda) and eta, sigma_t ~ 1/d (no exponent)"
-    exponent: ClassVar[Literal["k", "gamma"] | None] = None
+    exponent: ClassVar[Literal["k", "gamma"] | None] = "gamma"
     acts_on: ClassVar[Literal["scattering", "darkening"]] = "scattering"
 
     def terms(
         self, d_um: ArrayLike, d_ref_um: ArrayLike, exponent: ArrayLike | None
     ) -> tuple[Float[Array, "..."] | float, Float[Array, "..."] | float]:
-        """The law's weak-absorption limit (alpha_int d -> 0): sigma_s' times d_ref/d, sigma_a unchanged, no
-        darkening, i.e. the ``scattering`` law with gamma = 1. The exact map is :meth:`coefficients`."""
-        return darkening_factor(d_um, d_ref_um, 1.0), 1.0
+        """The law's weak-absorption limit (alpha_int d -> 0): sigma_s' times (d_ref/d)^gamma, sigma_a unchanged,
+        no darkening, i.e. the ``scattering`` law with the same gamma. The exact map is :meth:`coefficients`."""
+        return darkening_factor(d_um, d_ref_um, 1.0 if exponent is None else exponent), 1.0
 
     def coefficients(
         self,
@@ -154,12 +155,13 @@ class HapkeLaw(GrainLaw):
         eta: ArrayLike,
         exponent: ArrayLike | None,
     ) -> tuple[Float[Array, "..."], Float[Array, "..."], float]:
-        """(sigma_a(d), sigma_s'(d), 1): the slab inverted at d_ref, then evaluated at d (mm^-1; d in µm)."""
+        """(sigma_a(d), sigma_s'(d), 1): the slab inverted at d_ref, then evaluated at the optical size ratio
+        (d/d_ref)^gamma (mm^-1; d in µm; gamma = ``exponent``, 1 if None)."""
         sigma_a_ref = jnp.asarray(sigma_a_ref)
         sigma_t_ref = sigma_a_ref + jnp.asarray(sigma_s_ref)
         s_e, s_i = surface_reflection(eta)
         tau_ref = optical_depth_from_albedo(sigma_a_ref / sigma_t_ref, s_e, s_i)
-        ratio = 1.0 / darkening_factor(d_um, d_ref_um, 1.0)  # d / d_ref
+        ratio = 1.0 / darkening_factor(d_um, d_ref_um, 1.0 if exponent is None else exponent)  # (d/d_ref)^gamma
         w, one_minus_w = slab_albedo(tau_ref * ratio, s_e, s_i)
         sigma_t = sigma_t_ref / ratio
         return sigma_t * one_minus_w, sigma_t * w, 1.0
@@ -175,14 +177,24 @@ class HapkeLaw(GrainLaw):
         return tau_ref / (mean_path_factor(eta) * jnp.asarray(d_ref_um) * 1e-3)
 
     def reference_albedo(
-        self, albedo: Float[Array, "n_meas n_wl"], d_um: ArrayLike, d_ref_um: float, eta: ArrayLike
-    ) -> Float[Array, " n_wl"]:
-        """The start's alpha'(d_ref): each grain's albedo inverted to alpha_int <D>, scaled to d_ref by d_ref/d,
-        pooled by the geometric mean over the grains, and mapped back (kept above S_e: see
-        :func:`optical_depth_from_albedo`)."""
+        self, albedo: Float[Array, "n_meas n_wl"], d_um: ArrayLike, d_ref_um: float, eta: ArrayLike,
+        exponent: ArrayLike | None = None,
+    ) -> tuple[Float[Array, " n_wl"], Float[Array, ""]]:  # fmt: skip
+        """The start's (alpha'(d_ref), gamma): each grain's albedo inverted to tau_j = alpha_int <D_j>; gamma the
+        pooled slope of log tau_j against log(d_j/d_ref) over the wavelengths where every tau_j lies in
+        [1e-6, 10] (1 for a single size or none such; ``exponent`` when given), tau at d_ref their geometric mean
+        scaled by (d_ref/d_j)^gamma, mapped back to w (above S_e: see :func:`optical_depth_from_albedo`)."""
         s_e, s_i = surface_reflection(eta)
-        tau = optical_depth_from_albedo(1.0 - albedo, s_e, s_i)
-        scale = darkening_factor(jnp.asarray(d_um), d_ref_um, 1.0)[:, None]  # d_ref / d
-        tau_ref = jnp.exp(jnp.mean(jnp.log(jnp.maximum(tau * scale, 1e-12)), axis=0))
-        w, _ = slab_albedo(tau_ref, s_e, s_i)
-        return w
+        log_tau = jnp.log(jnp.maximum(optical_depth_from_albedo(1.0 - albedo, s_e, s_i), 1e-30))
+        x = -jnp.log(darkening_factor(jnp.asarray(d_um), d_ref_um, 1.0))[:, None]  # log(d/d_ref)
+        if exponent is None:
+            xc = x - jnp.mean(x)
+            sxx = jnp.sum(xc * xc)
+            use = jnp.all((log_tau > math.log(1e-6)) & (log_tau < math.log(10.0)), axis=0)
+            slopes = jnp.sum(xc * (log_tau - jnp.mean(log_tau, axis=0)), axis=0) / jnp.where(sxx > 0, sxx, 1.0)
+            n_use = jnp.sum(use)
+            pooled = jnp.sum(jnp.where(use, slopes, 0.0)) / jnp.maximum(n_use, 1)
+            exponent = jnp.where((sxx > 0) & (n_use > 0), pooled, 1.0)
+        gamma = jnp.asarray(exponent)
+        w, _ = slab_albedo(jnp.exp(jnp.mean(log_tau - gamma * x, axis=0)), s_e, s_i)
+        return w, gamma

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import functools
 import math
-from typing import ClassVar
+from typing import ClassVar, cast
 
 import jax
 import jax.numpy as jnp
@@ -68,8 +68,7 @@ def adding_doubling_level(albedo: ArrayLike, eta: ArrayLike, mu_i: float = 1.0) 
         R_AD, dimensionless (1 / t̄ at alpha' = 1, where all the light that enters comes back), broadcast over
         ``albedo`` and ``eta``.
     """
-    level: Array = exact_level(jnp.asarray(albedo), jnp.asarray(eta), float(mu_i))
-    return level
+    return cast(Array, exact_level(jnp.asarray(albedo), jnp.asarray(eta), float(mu_i)))
 
 
 @functools.partial(jax.jit, static_argnames=("mu_i",))

@@ -35,11 +35,18 @@ def _nodes(n: int) -> np.ndarray:
     return np.cos(math.pi * (np.arange(n) + 0.5) / n)
 
 
+def _cos_table(n: int) -> np.ndarray:
+    """T_j(x_a) = cos(j pi (a + 1/2) / n) for j, a = 0 .. n-1 (rows j)."""
+    j = np.arange(n, dtype=np.float64).reshape(n, 1)
+    a = np.arange(n, dtype=np.float64).reshape(1, n)
+    return np.cos(j * (math.pi * (a + 0.5) / n))
+
+
 def _fit(values: np.ndarray) -> np.ndarray:
     """Chebyshev coefficients c_jk of the values on the node grid (discrete orthogonality of T_j at the nodes)."""
     n, m = values.shape
-    tx = np.cos(np.arange(n, dtype=np.float64)[:, None] * (math.pi * (np.arange(n) + 0.5) / n)[None, :])  # T_j(x_a)
-    ty = np.cos(np.arange(m, dtype=np.float64)[:, None] * (math.pi * (np.arange(m) + 0.5) / m)[None, :])
+    tx = _cos_table(n)  # T_j(x_a)
+    ty = _cos_table(m)
     c = (2.0 / n) * (2.0 / m) * (tx @ values @ ty.T)
     c[0, :] *= 0.5
     c[:, 0] *= 0.5
