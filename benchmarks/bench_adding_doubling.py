@@ -54,7 +54,7 @@ def pareto(runs: int) -> None:
     ref = _values(48)
     print("| n_quad | thin-layer fraction | max doublings (tau=1) | value+grad ms (median, min-max) | max abs error |")
     print("|---|---|---|---|---|")
-    for n_quad, frac in itertools.product([8, 12, 16, 24, 32], [0.5, 0.125, 1.0 / 32.0]):
+    for n_quad, frac in itertools.product([8, 12, 16, 24, 32], [0.5, 0.125]):
         stack.THIN_LAYER_FRACTION = frac
         jax.clear_caches()
         err = float(np.max(np.abs(_values(n_quad) - ref)))

@@ -101,17 +101,25 @@ def measure(transport: str, repeats: int, tmp: pathlib.Path) -> dict:
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--transports", nargs="+", default=["dipole", "adding_doubling"])
     args = ap.parse_args(argv)
-    with tempfile.TemporaryDirectory() as d:
-        rows = [measure(t, args.repeats, pathlib.Path(d)) for t in ("dipole", "adding_doubling")]
     print("| transport | cold s | warm median s | warm min-max s | converged | residual rel. RMS |")
-    print("|---|---|---|---|---|---|")
-    for r in rows:
+    print("|---|---|---|---|---|---|", flush=True)
+    rows = []
+    with tempfile.TemporaryDirectory() as d:
+        for t in args.transports:
+            r = measure(t, args.repeats, pathlib.Path(d))
+            rows.append(r)
+            print(
+                f"| {r['transport']} | {r['cold_s']:.2f} | {r['warm_median_s']:.2f} | {r['warm_min_s']:.2f}-"
+                f"{r['warm_max_s']:.2f} | {r['converged']} | {r['rel_rms']:.1e} |",
+                flush=True,
+            )
+    if len(rows) == 2:
         print(
-            f"| {r['transport']} | {r['cold_s']:.2f} | {r['warm_median_s']:.2f} | {r['warm_min_s']:.2f}-"
-            f"{r['warm_max_s']:.2f} | {r['converged']} | {r['rel_rms']:.1e} |"
+            f"ratio {rows[1]['transport']} / {rows[0]['transport']} (warm medians): "
+            f"{rows[1]['warm_median_s'] / rows[0]['warm_median_s']:.2f}"
         )
-    print(f"ratio adding_doubling / dipole (warm medians): {rows[1]['warm_median_s'] / rows[0]['warm_median_s']:.2f}")
 
 
 if __name__ == "__main__":

@@ -251,8 +251,16 @@ def time_config(config: pathlib.Path, search: dict[str, Any], repeats: int) -> d
         times = []
         for _ in range(repeats + 1):
             t = time.perf_counter()
-            subprocess.run(cmd, env=env, check=True, capture_output=True, cwd=REPO)
+            run = subprocess.run(cmd, env=env, check=False, capture_output=True, text=True, cwd=REPO)
             times.append(time.perf_counter() - t)
+            if run.returncode != 0:  # a failed fit (FitFailed: exit 1) is a result too
+                return {
+                    "config": config.name,
+                    "global_search": search,
+                    "exit": run.returncode,
+                    "cold_s": times[0],
+                    "stderr": " ".join(run.stderr.split())[-400:],
+                }
         doc = json.loads((where / "out" / "fit.json").read_text())
     warm = times[1:]
     return {

@@ -233,7 +233,9 @@ def _summarise_only(partial: pathlib.Path, out: pathlib.Path, a: argparse.Namesp
     )
     out.mkdir(parents=True, exist_ok=True)
     settings = {k: getattr(a, k) for k in ("n", "truths_per_shape", "seed", "step", "workers", "quick")}
-    settings["n"] = len({(r["shape"], r["truth"]["attempt"], r["case"][:-1]) for r in rows})
+    settings["n"] = len({r["case"][:-1] for r in rows})
+    steps = [r["shape_json"]["step_nm"] for r in rows if r.get("shape_json")]
+    settings["step"] = steps[0] if steps else a.step
     settings["partial"] = str(partial)
     _report(rows, float(sum(r["time_s"] for r in rows)), out, settings)
     return 0

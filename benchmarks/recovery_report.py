@@ -213,6 +213,11 @@ def _settings_lines(s: dict[str, Any]) -> list[str]:
         f"shape (traced and compiled, {tm['n_traced']} fits) {fmt(traced)}; the others (program from the cache, "
         f"{tm['n_cached']}) {fmt(cached)}."
     )
+    if st.get("partial"):
+        second = (
+            f"**An interrupted battery** (the rows of `{st['partial']}`): the truths finished, whole shapes or not; "
+            "the time is the sum of the fit times, not a wall time. " + second
+        )
     return [first, "", second]
 
 

@@ -1,7 +1,7 @@
 """Build ``naraehon_fit/data/transport_difference.json``: the adding-doubling subsurface term over the dipole's.
 
 q(alpha', eta, theta_i) = R_AD(alpha', eta, cos theta_i) / R_d(alpha', eta) - 1 on the nodes below, with R_AD
-from :func:`naraehon_fit.physics.transport.adding_doubling.adding_doubling_level` and R_d the dipole's total
+from :func:`naraehon_fit.physics.transport.solver_level.adding_doubling_level` and R_d the dipole's total
 (:func:`naraehon_fit.physics.dipole.total_from_albedo`). See :mod:`naraehon_fit.physics.transport.difference`.
 
     python -m tools.build_transport_table
@@ -19,8 +19,8 @@ import numpy as np
 import naraehon_fit  # noqa: F401 (float64 on import)
 from naraehon_fit.files import write_text_atomic
 from naraehon_fit.physics.dipole import total_from_albedo
-from naraehon_fit.physics.transport.adding_doubling import N_QUAD, adding_doubling_level
 from naraehon_fit.physics.transport.difference import TABLE_FILE
+from naraehon_fit.physics.transport.solver_level import N_QUAD, adding_doubling_level
 
 ALBEDO = [0.01, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.85, 0.9, 0.93, 0.95, 0.97, 0.98, 0.99, 0.995, 0.998,
           0.999, 1.0]  # fmt: skip

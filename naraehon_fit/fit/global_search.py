@@ -11,7 +11,7 @@ the start of the spectral blocks can be read off the data for any scalars. So th
 2. at each point starts the spectral blocks from the data (:func:`naraehon_fit.fit.start.spectral_start`, the
    scalars traced) and runs ``fit.global_search.steps`` Levenberg--Marquardt iterations in a fixed loop, the
    first ``profile_steps`` of them with the scalars held (a profile: variable projection solved iteratively),
-   the rest with every parameter free; all points in one vmapped program;
+   the rest with every parameter free; all points in one program (a loop over batches of vmapped points);
 3. returns the ``keep`` points of lowest cost, which the solve (:mod:`naraehon_fit.fit.solve`) takes as starts
    of the full least squares, beside the data-driven start.
 
@@ -55,6 +55,8 @@ DESIGN_BOX = {
     "gamma": (0.0, 2.0),
 }
 _PRIMES = (2, 3, 5, 7, 11, 13, 17, 19)
+#: design points evaluated together (vmapped) in the loop over the design.
+DESIGN_BATCH = 4
 
 
 def halton(n: int, dim: int, skip: int = 1) -> np.ndarray:
@@ -226,6 +228,9 @@ def global_starts(
         theta = _design_theta(problem, fit, y, template, names, ui)
         return run(theta, y, w)
 
-    thetas, costs = jax.vmap(one)(jnp.asarray(u, y.dtype))
+    # lax.map in small batches, not one vmap over every point: the model's intermediates (the rho_dt table per
+    # wavelength under a Cauchy eta, the batched JVP's tangents) times 64 points exhausted 14 GB on a 4-grain
+    # series; batches of DESIGN_BATCH keep the memory of a few points and the loop's overhead small.
+    thetas, costs = jax.lax.map(one, jnp.asarray(u, y.dtype), batch_size=min(DESIGN_BATCH, gs.points))
     order = jnp.argsort(costs)[: gs.keep]
     return thetas[order], costs, thetas

@@ -41,14 +41,14 @@ def residual_function(problem: FitProblem) -> tuple[Callable, Callable, Callable
     def residuals(theta, y, w):
         return plain(theta, y, w)
 
-    both = residuals_and_jacobian(problem)
     jacobian = structured_jacobian(problem)
 
     @residuals.defjvp
     def _jvp(primals, tangents):
         theta, y, w = primals
         d_theta, d_y, d_w = tangents
-        r, jac = both(theta, y, w)
+        jac = jacobian(theta, y, w)
+        r = plain(theta, y, w)
         pred_minus_y = r / jnp.ravel(w)
         return r, jac @ d_theta - jnp.ravel(d_y * w) + pred_minus_y * jnp.ravel(d_w)
 
@@ -116,11 +116,43 @@ def residuals_and_jacobian(problem: FitProblem, dense: bool = True) -> Callable:
 
 
 def structured_jacobian(problem: FitProblem, dense: bool = True) -> Callable:
-    """The Jacobian of the weighted residuals, (theta, y, w) -> (n_data, n), from
-    :func:`residuals_and_jacobian` (``dense=False``: the spectral blocks' columns only)."""
-    both = residuals_and_jacobian(problem, dense)
+    """The Jacobian of the weighted residuals with their structure used: the spectrum at lambda depends on the
+    spectral values at lambda only, so their block is diagonal per wavelength (one JVP each for alpha' and
+    sigma_s'), and only the few scalar parameters get a dense column (jax.jacfwd). ``dense=False``: the spectral
+    blocks' columns only. The full solve keeps this form (the one its BENCHMARKS.md "fit" trajectories were measured
+    with); the global search uses :func:`residuals_and_jacobian`, the same Jacobian in one batched JVP."""
+    param = problem.param
+    n_wl = problem.wavelength_nm.size
+    sa, st = param.slices["logit_albedo"], param.slices["log_sigma_s"]
+    assert sa.start == 0 and st.start == sa.stop, "theta layout: spectral blocks first"
+    rest = np.arange(st.stop, param.size if dense else st.stop)
 
     def jacobian(theta, y, w):
-        return both(theta, y, w)[1]
+        spec = param.spectral_values(theta)
+        wflat = jnp.reshape(w, (-1, n_wl))
+
+        def pred_spec(a_wl, t_wl):
+            return problem.predict_all(theta, (a_wl, t_wl)) * wflat
+
+        ones = jnp.ones_like(spec[0])
+        zeros = jnp.zeros_like(spec[0])
+        _, da = jax.jvp(pred_spec, spec, (ones, zeros))
+        _, dt = jax.jvp(pred_spec, spec, (zeros, ones))
+        eye = jnp.eye(n_wl, dtype=theta.dtype)
+        ja = (da[:, :, None] * eye[None]).reshape(-1, n_wl)
+        jt = (dt[:, :, None] * eye[None]).reshape(-1, n_wl)
+        if param.basis is not None:
+            ja = ja @ jnp.asarray(param.basis, theta.dtype)
+        if param.basis_s is not None:
+            jt = jt @ jnp.asarray(param.basis_s, theta.dtype)
+        cols = [ja, jt]  # theta is laid out [logit_albedo, log_sigma_s, scalars..., scales...]
+        if rest.size:
+
+            def pred_rest(u):
+                th = theta.at[jnp.asarray(rest)].set(u)
+                return (problem.predict_all(th, spec) * wflat).ravel()
+
+            cols.append(jax.jacfwd(pred_rest)(theta[jnp.asarray(rest)]))
+        return jnp.concatenate(cols, axis=1)
 
     return jacobian

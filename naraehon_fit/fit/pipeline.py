@@ -116,7 +116,7 @@ def _raise_unless_lowest(out: SolveOutput, runs: tuple[RunReport, ...], problem:
     where = f"{runs[i].solver} from start {runs[i].start} ({runs[i].message})" if kind == "run" else f"{kind} {i}"
     raise FitFailed(
         f"not the lowest cost found: the best converged run ({best.solver} from start {best.start}) ends at cost "
-        f"{best.cost:.6g}, but {where} reached {cost:.6g}; raise fit.max_steps or fit.global_search.profile_steps",
+        f"{best.cost:.6g}, but {where} reached {cost:.6g}; raise fit.max_steps (or fit.global_search.steps)",
         status="not_lowest",
         steps=best.steps,
     )

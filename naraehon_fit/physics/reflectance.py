@@ -33,16 +33,14 @@ def reflectance_components(
     Bidirectional (a goniophotometer with a white-standard reference):
 
     * specular: :math:`\pi f_r(\omega_i, \omega_o)`, Eq. (5);
-    * subsurface: the ``transport``'s (:mod:`naraehon_fit.physics.transport`); the dipole's (the default) is
-      Eq. (2) integrated over the illuminated disk of radius a centred on the viewed point,
-      :math:`\rho_{dt}(\omega_i)\,\rho_{dt}(\omega_o)\int_0^a R_d(r)\,2\pi r\,dr` (closed form; the dipole's
-      total when ``spot_radius_mm`` is None).
+    * subsurface: the ``transport``'s (:mod:`naraehon_fit.physics.transport`); the dipole's (default) is Eq. (2)
+      over the illuminated disk of radius a centred on the viewed point,
+      :math:`\rho_{dt}(\omega_i)\,\rho_{dt}(\omega_o)\int_0^a R_d(r)\,2\pi r\,dr` (the total for a wide spot).
 
     Hemispherical (directional--hemispherical, specular included): the specular part is the boundary's albedo
     :math:`1 - \rho_{dt}(\omega_i)` (Eq. 3), the dipole's subsurface part
-    :math:`\rho_{dt}(\omega_i)\,R\,\cdot 2\int_0^1\rho_{dt}(\mu)\mu\,d\mu`.
-
-    Terms that do not depend on wavelength (rho_dt for scalar eta and m) are evaluated once and broadcast.
+    :math:`\rho_{dt}(\omega_i)\,R\,\cdot 2\int_0^1\rho_{dt}(\mu)\mu\,d\mu`. Terms that do not depend on
+    wavelength (rho_dt for scalar eta and m) are evaluated once and broadcast.
 
     Args:
         geometry: the measurement geometry.
@@ -60,8 +58,7 @@ def reflectance_components(
         (specular, subsurface), dimensionless reflectance factors broadcast to a common shape.
 
     Raises:
-        InputError: the transport is not registered, or it cannot take the geometry (a finite spot with
-            ``adding_doubling``; key ``geometry.spot_radius_mm``).
+        InputError: an unknown transport, or one that cannot take the geometry (``adding_doubling``, a finite spot).
     """
     if not isinstance(geometry, Geometry):  # pyright: ignore[reportUnnecessaryIsInstance] (callers from untyped code)
         raise TypeError(f"geometry must be a naraehon_fit.Geometry, got {type(geometry).__name__}")

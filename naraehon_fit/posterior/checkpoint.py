@@ -87,7 +87,7 @@ def _floats(g: h5py.Group, name: str, shape: tuple[int, ...], rows: int | None) 
     ok = ok and (d.shape == shape if rows is None else d.shape[1:] == shape and d.shape[0] >= rows)
     if not ok:
         raise DamagedChain(f"dataset {name!r} is {d.dtype} of shape {d.shape}, expected floats of shape {want}")
-    if rows is not None and (d.chunks is None or d.maxshape[0] is not None):
+    if rows is not None and (d.chunks is None or d.maxshape is None or d.maxshape[0] is not None):
         raise DamagedChain(f"dataset {name!r} cannot grow (not chunked with an unlimited first axis)")
     a = np.asarray(d[()] if rows is None else d[:rows], dtype=np.float64)
     if not np.all(np.abs(a) <= _MAX_ABS):

@@ -20,8 +20,8 @@ import pytest
 
 from naraehon_fit.outputs.export import export
 from naraehon_fit.physics.dipole import total_from_albedo
-from naraehon_fit.physics.transport.adding_doubling import exact_level
 from naraehon_fit.physics.transport.difference import dipole_vs_path_tracer
+from naraehon_fit.physics.transport.solver_level import exact_level
 
 from ._export_fixtures import truth_fit_doc
 

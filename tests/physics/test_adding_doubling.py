@@ -147,9 +147,11 @@ def test_broadcasting():
 # --- errors -------------------------------------------------------------------------------------------------
 
 
-def test_rough_boundary_not_yet():
-    with pytest.raises(NotImplementedError, match="m "):
-        adr(0.5, 1.0, m=0.2)  # pyright: ignore[reportArgumentType]
+def test_rough_boundary_domain():
+    """m (the Beckmann roughness) must be > 0 and finite (m=None is the smooth boundary)."""
+    for bad in (0.0, -0.1, math.inf):
+        with pytest.raises(ValueError, match="m="):
+            adr(0.5, 1.0, m=bad)
 
 
 @pytest.mark.parametrize(

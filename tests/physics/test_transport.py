@@ -134,23 +134,18 @@ def test_adding_doubling_gradients_finite_at_the_edges():
     def f(sa, ss, eta):
         return jnp.sum(reflectance_factor(g, sa, ss, eta, 0.2, transport="adding_doubling"))
 
-    for sa, ss in ((0.0, 10.0), (1e-12, 10.0), (1e6, 1e-3), (3.0, 3.0)):
-        for eta in (1.0 + 1e-9, 1.5, 2.9):
-            grads = jax.grad(f, argnums=(0, 1, 2))(jnp.asarray(sa), jnp.asarray(ss), jnp.asarray(eta))
-            assert all(np.isfinite(float(x)) for x in grads), (sa, ss, eta, grads)
+    grad = jax.jit(jax.vmap(jax.grad(f, argnums=(0, 1, 2))))
+    cases = [(sa, ss, e) for sa, ss in ((0.0, 10.0), (1e-12, 10.0), (1e6, 1e-3), (3.0, 3.0)) for e in (1.0, 1.5, 3.0)]
+    sa, ss, eta = (jnp.asarray(c) for c in zip(*cases, strict=True))
+    grads = np.stack([np.asarray(x) for x in grad(sa, ss, eta)])
+    assert np.all(np.isfinite(grads)), grads
 
 
 def test_adding_doubling_float32():
     g = Geometry(45.0, 0.0)
-    r64 = reflectance_factor(g, SA, SS, 1.6, 0.3, transport="adding_doubling")
-    r32 = reflectance_factor(
-        g,
-        SA.astype(jnp.float32),
-        SS.astype(jnp.float32),
-        jnp.float32(1.6),
-        jnp.float32(0.3),
-        transport="adding_doubling",
-    )
+    f = jax.jit(lambda sa, ss, eta, m: reflectance_factor(g, sa, ss, eta, m, transport="adding_doubling"))
+    r64 = f(SA, SS, jnp.float64(1.6), jnp.float64(0.3))
+    r32 = f(SA.astype(jnp.float32), SS.astype(jnp.float32), jnp.float32(1.6), jnp.float32(0.3))
     assert r32.dtype == jnp.float32
     np.testing.assert_allclose(np.asarray(r32), np.asarray(r64), rtol=2e-4)
 

@@ -11,9 +11,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from naraehon_fit.physics.dipole import total_from_albedo
-from naraehon_fit.physics.transport.adding_doubling import exact_level
 from naraehon_fit.physics.transport.difference import dipole_vs_path_tracer, table_axes
 from naraehon_fit.physics.transport.level_table import tabulated_level
+from naraehon_fit.physics.transport.solver_level import exact_level
 
 CHUNK = 30  # one shape for every solver call (one compilation)
 
@@ -70,7 +70,7 @@ def test_shipped_difference_table_against_the_solver():
     a, e = axes["albedo"][idx_a], axes["eta"][idx_e]
     mu = math.cos(math.radians(theta))
     truth = _exact(a, e, mu) / np.asarray(total_from_albedo(a, e)) - 1.0
-    np.testing.assert_allclose(dipole_vs_path_tracer(a, e, theta), truth, atol=2e-6 + 1e-4 * np.abs(truth + 1))
+    assert np.all(np.abs(dipole_vs_path_tracer(a, e, theta) - truth) <= 2e-6 + 1e-4 * np.abs(truth + 1.0))
     a = rng.uniform(0.3, 0.98, CHUNK)
     e = rng.uniform(1.3, 2.5, CHUNK)
     truth = _exact(a, e, mu) / np.asarray(total_from_albedo(a, e)) - 1.0

@@ -115,8 +115,8 @@ def _wide(geometry: Geometry) -> Geometry:
 def _rgb_set(
     w, target, geom_ref, eta_c, m, sigma_t, normalization: Normalization, rho_dt_method: RhoDtMethod, render: str
 ):
-    """The RGB channels' albedo (the render transport's inverse of the boundary-corrected target) and sigma_t'."""
-    # the RGB set's boundary: RF = spec + t_i t_o R (the dipole's alpha' = 1 has R = 1: (0, 1) gives t_i t_o)
+    """The RGB channels' albedo (the render transport's inverse of the boundary-corrected target) and sigma_t'.
+    The boundary: RF = spec + t_i t_o R (the dipole's alpha' = 1 has R = 1: (0, 1) gives t_i t_o)."""
     spec_c, t_io = reflectance_components(geom_ref, 0.0, 1.0, eta_c, m, normalization, rho_dt_method=rho_dt_method)
     r_c = (target - spec_c) / t_io
     transport = get_transport(render)
@@ -148,10 +148,9 @@ def _grain_core(
     transport: str = "dipole",
     render: str = "dipole",
 ) -> dict[str, Array]:
-    """Everything for one grain size d (µm): the model's and the render medium, the swatch's spectral RF at the
-    fit geometry, and the RGB reduction at the reference geometry (see the module doc). ``transport`` is the
-    fit's; ``render`` the one whose level the render medium's albedo reproduces (the fit's, or
-    ``adding_doubling`` for a dipole fit re-mapped for a path tracer)."""
+    """Everything for one grain size d (µm): the model's and the render medium (its albedo reproduces the fit
+    ``transport``'s level with the ``render`` transport's), the swatch's spectral RF at the fit geometry, and the
+    RGB reduction at the reference geometry (see the module doc)."""
     sa, eta = params.sigma_a, params.eta
     s_mult, dark = law_terms(params, law, d)
     ss = params.sigma_s_prime * s_mult
@@ -400,9 +399,8 @@ def _is_synthetic(fit: FitFile) -> bool:
 def pigment_entry(
     fit: FitFile, grains: Sequence[GrainRequest] | None, colour: str, remap: bool = False
 ) -> PigmentEntry:
-    """The library entry of one fit: its parameters and the grains asked for (default: the measured ones).
-    ``remap``: make the render medium of a fit whose transport a path tracer does not solve (the dipole) for
-    the path tracer's (adding-doubling), so that it renders the fitted reflectance."""
+    """The library entry of one fit: its parameters and the grains asked for (default: the measured ones);
+    ``remap``: render media of a dipole fit made for adding-doubling (:func:`build_document`)."""
     fm = fit.model
     render = fm.transport
     if remap and not get_transport(fm.transport).path_traced:
@@ -445,8 +443,8 @@ def build_document(
             skipped when ``grains`` is given.
         colour: ``"spectral"``, ``"rgb"`` or ``"both"`` (which per-grain blocks to compute).
         progress: called with a short message before each pigment is computed.
-        remap: for fits made with a transport that a path tracer does not solve (the dipole), make the render
-            medium's albedo the one whose adding-doubling level is the fit's (:func:`pigment_entry`).
+        remap: for a fit whose transport a path tracer does not solve (the dipole), the render albedo whose
+            adding-doubling level is the fit's.
 
     **Raises:** :class:`~naraehon_fit.InputError` for an unknown colour mode or grain.
     """

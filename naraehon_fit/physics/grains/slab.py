@@ -19,15 +19,18 @@ probability 1 - S_i. Summing the internal reflections gives the single-scatterin
   uniform illumination (:func:`mean_path_factor`); the law needs only its ratio between sizes, d / d_ref.
 * Extinction per unit length proportional to 1/d (cross-section per volume 3 phi / (2 d), the filling factor phi
   absorbed by the reference): sigma_t(d) = sigma_t(d_ref) d_ref / d.
+* The optical size scales as the stated size to a power gamma (fitted; 1 = the stated size): a sieve fraction's
+  chord and interface spacing need not follow its nominal size (aggregates, clumping, wide size distributions),
+  so d/d_ref enters every relation as r = (d/d_ref)^gamma.
 * Isotropic grains (g = 0; in the similarity relation sigma_s' = sigma_s (1 - g) a constant g is a fixed map of
   w, not a free parameter): alpha' = w, sigma_t' = sigma_t, so sigma_a(d) = sigma_t(d) (1 - w(d)) and
   sigma_s'(d) = sigma_t(d) w(d).
 
 The fit keeps its blocks alpha'(lambda), sigma_s'(lambda) at d_ref: :meth:`HapkeLaw.coefficients` inverts the slab
 at d_ref (z = (1 - w_ref)/(1 - S_e), Theta_ref = (1 - z)/(1 - S_i z), alpha_int <D_ref> = -ln Theta_ref) and maps
-to any d. The law fits no exponent: its size dependence follows from eta and alpha_int(lambda) alone. Weak
-absorption (alpha_int d -> 0) makes it the ``scattering`` law with gamma = 1 (sigma_a fixed, sigma_s' ~ 1/d);
-strong absorption (alpha_int d >> 1) makes w -> S_e for every size. Finer is never darker in the volume: where a
+to any d: alpha_int <D> = alpha_int <D_ref> r, sigma_t = sigma_t(d_ref) / r. Weak absorption (alpha_int d -> 0)
+makes it the ``scattering`` law with the same gamma (sigma_a fixed, sigma_s' ~ (d_ref/d)^gamma); strong absorption
+(alpha_int d >> 1) makes w -> S_e for every size. For gamma > 0 finer is never darker in the volume: where a
 series is darker when finer (hematite in the visible), only the boundary's roughness law m(d) of Eq. (2) can say so.
 """
 
@@ -128,14 +131,15 @@ def optical_depth_from_albedo(one_minus_w: ArrayLike, s_e: ArrayLike, s_i: Array
 class HapkeLaw(GrainLaw):
     r"""Hapke's equivalent-slab grain: one intrinsic absorption alpha_int(lambda) and eta for every grain size.
 
-    w(d) = S_e + (1 - S_e)(1 - S_i) Theta / (1 - S_i Theta), Theta = exp(-alpha_int <D>), <D> proportional to d;
-    sigma_t(d) = sigma_t(d_ref) d_ref/d; isotropic grains (alpha' = w): sigma_a(d) = sigma_t(d)(1 - w(d)),
+    w(d) = S_e + (1 - S_e)(1 - S_i) Theta / (1 - S_i Theta), Theta = exp(-alpha_int <D>), <D> proportional to the
+    optical size d_ref (d/d_ref)^gamma; sigma_t(d) = sigma_t(d_ref) (d_ref/d)^gamma; isotropic grains (alpha' = w):
+    sigma_a(d) = sigma_t(d)(1 - w(d)),
     sigma_s'(d) = sigma_t(d) w(d), no darkening factor. Units: d in µm, coefficients in mm^-1. See the module
     docstring and docs/model.md, "Grains".
     """
 
     name: ClassVar[str] = "hapke"
-    summary: ClassVar[str] = "Hapke's equivalent slab: w(d) from alpha_int(lambda) and eta, sigma_t ~ 1/d (no exponent)"
+    summary: ClassVar[str] = "Hapke's equivalent slab: w(d) from alpha_int(lambda) and eta, optical size ~ d^gamma"
     exponent: ClassVar[Literal["k", "gamma"] | None] = "gamma"
     acts_on: ClassVar[Literal["scattering", "darkening"]] = "scattering"
 

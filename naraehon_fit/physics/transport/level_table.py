@@ -2,7 +2,7 @@
 # (jaxlib ships no types for its compiled extension: see [tool.pyright] in pyproject.toml)
 r"""The adding-doubling level as a Chebyshev interpolant: what the fit evaluates instead of the solver.
 
-:math:`R_{AD}(\alpha', \eta, \mu_i)` (:func:`~naraehon_fit.physics.transport.adding_doubling.adding_doubling_level`)
+:math:`R_{AD}(\alpha', \eta, \mu_i)` (:func:`~naraehon_fit.physics.transport.solver_level.adding_doubling_level`)
 is smooth in :math:`s = \sqrt{1 - \alpha'}` (the diffusion regime's square root becomes linear) and in eta. For
 each incidence cosine mu_i (a fit has one per geometry) the solver is run once on the tensor product of
 ``N_S`` x ``N_ETA`` Chebyshev--Gauss nodes in s in [0, 1] and eta in ``ETA_RANGE``, and the level is the
@@ -14,12 +14,15 @@ alpha' <= 0.9999 and eta in [1.05, 3]).
 
 from __future__ import annotations
 
+import concurrent.futures
 import functools
 import math
 
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
+
+from naraehon_fit.physics.transport.solver_level import exact_level
 
 __all__ = ["ETA_RANGE", "N_ETA", "N_S", "chebyshev_coefficients", "tabulated_level"]
 
@@ -57,15 +60,19 @@ def _fit(values: np.ndarray) -> np.ndarray:
 def chebyshev_coefficients(mu_i: float) -> np.ndarray:
     """The (N_S, N_ETA) coefficients for incidence cosine ``mu_i``, from the solver on the nodes (float64; computed
     once per mu_i and kept)."""
-    # (a function-level import: adding_doubling imports this module)
-    from naraehon_fit.physics.transport.adding_doubling import exact_level
-
     s = 0.5 * (_nodes(N_S) + 1.0)
     lo, hi = ETA_RANGE
     eta = lo + 0.5 * (hi - lo) * (_nodes(N_ETA) + 1.0)
-    albedo = jnp.asarray(1.0 - s * s)
-    # one eta (N_S albedos) per call: a jitted solve of a much larger batch has been seen to hang on CPU
-    values = np.stack([np.asarray(exact_level(albedo, jnp.asarray(e), mu_i), dtype=np.float64) for e in eta], axis=1)
+
+    # one eta (N_S albedos) per call: a jitted solve of a much larger batch has been seen to hang on CPU. In a
+    # thread of its own: JAX's tracing state is per thread, so the solver runs now even when the coefficients are
+    # first asked for inside a trace (a fit's jitted program).
+    def solve() -> np.ndarray:
+        albedo = jnp.asarray(1.0 - s * s)
+        return np.stack([np.asarray(exact_level(albedo, jnp.asarray(e), mu_i), dtype=np.float64) for e in eta], axis=1)
+
+    with concurrent.futures.ThreadPoolExecutor(max_workers=1) as pool:
+        values = pool.submit(solve).result()
     return _fit(values)
 
 
