@@ -2,8 +2,8 @@
 
 The candidates are every registered grain law (:func:`naraehon_fit.physics.grains.law_names`) under each eta
 model (``scalar``, ``cauchy``), all with d_ref at the series' log-middle (the geometric mean of its smallest and
-largest grain size), beta free and every other option at its default. The rule: the fewest folds whose fit
-failed, then the lowest median CIEDE2000 of the cross-validated predictions of the fractions left out
+largest grain size), beta free and every other option at its default. The rule: the lowest median CIEDE2000 of
+the cross-validated predictions of the fractions left out, a failed fold's counted as infinite
 (:func:`naraehon_fit.fit.compare.rank_models`), then the lowest BIC. To keep the choice affordable it is made on
 a coarser wavelength grid (every ``selection_step_nm``, default 20 nm, over the fit's range); the chosen model is
 then fitted on the fit's own grid by the caller.
@@ -35,8 +35,8 @@ from naraehon_fit.spectra.measurement import Measurement
 __all__ = ["RULE", "RULE_FEW", "ModelChoice", "candidate_models", "choose_model", "log_middle_um", "selection_options"]
 
 RULE = (
-    "fewest failed folds, then lowest median CIEDE2000 of the cross-validated predictions of the fractions left "
-    "out, then lowest BIC; "
+    "lowest median CIEDE2000 of the cross-validated predictions of the fractions left out (a failed fold's "
+    "counted as infinite), then lowest BIC; "
     "candidates: every registered grain law x eta model (scalar, cauchy), d_ref at the log-middle of the series "
     "(geometric mean of the smallest and largest grain size), beta free"
 )
@@ -152,7 +152,7 @@ def choose_model(
         measurements, models, sel, k=k, progress=progress, colour_difference=colour_difference, cross_validated=by_cv
     )
     best = scores[0]
-    if not math.isfinite(best.cv_median_delta_e2000 if by_cv else best.bic):
+    if not math.isfinite(best.cv.score if by_cv and best.cv is not None else best.bic):
         raise InputError(
             "no candidate model could be fitted and cross-validated on this series (every fit or a fold of each "
             "failed); give a model: block",

@@ -109,12 +109,10 @@ class ModelScore:
         return math.inf if self.cv is None else self.cv.median_delta_e2000
 
     @property
-    def rank_key(self) -> tuple[int, float, float]:
-        """(folds that failed, or every fold for a failed fit; the median left-out CIEDE2000; BIC): lower first."""
-        failed = (
-            10**6 if not isinstance(self.result, FitResult) else (0 if self.cv is None else len(self.cv.failed_folds))
-        )
-        return failed, self.cv_median_delta_e2000, self.bic
+    def rank_key(self) -> tuple[bool, float, float]:
+        """(whole-series fit failed, the cross-validation's :attr:`~CrossValidation.score`, BIC): lower first."""
+        failed = not isinstance(self.result, FitResult)
+        return failed, math.inf if self.cv is None else self.cv.score, self.bic
 
     @property
     def bic(self) -> float:
@@ -138,6 +136,7 @@ class ModelScore:
             "median_delta_e2000": None if de is None else float(np.median(de)),
             "max_delta_e2000": None if de is None else float(np.max(de)),
             "cv_median_delta_e2000": cv if math.isfinite(cv) else None,
+            "cv_score": None if self.cv is None or not math.isfinite(self.cv.score) else self.cv.score,
             "cv_scheme": None if self.cv is None else self.cv.scheme,
             "cv_failed_folds": [] if self.cv is None else self.cv.failed_folds,
             "steps": r.solver["steps"],
@@ -185,8 +184,8 @@ def rank_models(
     colour_difference: ColourDifference | None = None,
     cross_validated: bool = True,
 ) -> list[ModelScore]:
-    """Fit and cross-validate each model; best first: the fewest failed folds (a failed whole-series fit last),
-    then the lowest median CIEDE2000 of the left-out predictions, then the lowest BIC.
+    """Fit and cross-validate each model; best first: the lowest median CIEDE2000 of the left-out predictions
+    (a failed fold's counted as infinite; a failed whole-series fit last), then the lowest BIC.
 
     Arguments:
         measurements: the series (at least 3 grain fractions); models: the candidates; fit: the fit options.

@@ -133,6 +133,12 @@ class CrossValidation:
         return float(np.median(de)) if de else math.inf
 
     @property
+    def score(self) -> float:
+        """The ranking score of the model: the median CIEDE2000 over every left-out measurement, a failed fold's
+        counted as infinite (so a minority of failed folds does not decide, a majority does)."""
+        return float(np.median([math.inf if p.delta_e2000 is None else p.delta_e2000 for p in self.predictions]))
+
+    @property
     def median_relative_rms(self) -> float:
         """Median relative RMS over the left-out predictions of the folds that converged; infinite when none did."""
         rel = [p.relative_rms for p in self.predictions if p.relative_rms is not None]

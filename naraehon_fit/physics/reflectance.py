@@ -51,8 +51,7 @@ def reflectance_components(
         normalization: of the Beckmann distribution.
         rho_dt_method: how rho_dt of the incident and viewing directions is evaluated (:func:`~.optics.rho_dt`:
             ``quadrature``, ``table`` or ``auto``); the hemispherical average always uses the quadrature.
-        transport: the subsurface transport, a registered :class:`~naraehon_fit.physics.transport.Transport` or
-            its name: ``dipole`` (default, the paper's) or ``adding_doubling`` (wide illumination only).
+        transport: a registered :class:`~naraehon_fit.physics.transport.Transport` or its name (``dipole``).
 
     Returns:
         (specular, subsurface), dimensionless reflectance factors broadcast to a common shape.

@@ -17,7 +17,7 @@ import pytest
 from naraehon_fit.errors import InputError
 from naraehon_fit.fit import FitOptions, ModelOptions, choose_model, cross_validate, fit_pigment
 from naraehon_fit.fit.auto import log_middle_um, selection_options
-from naraehon_fit.fit.crossval import MASK_WEIGHT, fold_plan
+from naraehon_fit.fit.crossval import MASK_WEIGHT, CrossValidation, FoldPrediction, fold_plan
 from naraehon_fit.physics.geometry import Geometry
 from naraehon_fit.physics.pigment import PigmentParameters, predict_spectrum
 from naraehon_fit.spectra.measurement import Measurement, Provenance
@@ -202,3 +202,23 @@ def test_the_automatic_choice_picks_the_generating_law(law):
     assert choice.scores[0].cv_median_delta_e2000 < 0.05
     j = choice.to_json()
     assert j["chosen"]["grain_law"] == law and len(j["candidates"]) == 3 and "left out" in j["rule"]
+
+
+def test_a_failed_fold_counts_as_infinitely_bad_in_the_score():
+    """The ranking score is the median over every left-out measurement with a failed fold's ΔE2000 infinite: one
+    failure in four does not decide (median of 0.1, 0.2, 0.3, inf = 0.25), two in three do (inf); the reported
+    median is over the folds that converged."""
+    wl = np.array([500.0, 600.0])
+
+    def cv_of(values):
+        preds = tuple(
+            FoldPrediction(i, i, f"m{i}", 10.0 * (i + 1), None if v is None else wl, wl, v, v, v, "s")
+            for i, v in enumerate(values)
+        )
+        return CrossValidation("leave-one-out", len(values), "paper", "scalar", 10.0, wl, preds, {})
+
+    one = cv_of([0.1, None, 0.2, 0.3])
+    assert one.failed_folds == [1]
+    assert one.score == pytest.approx(0.25) and one.median_delta_e2000 == pytest.approx(0.2)
+    assert cv_of([0.1, None, None]).score == math.inf
+    assert cv_of([None, None, None]).median_delta_e2000 == math.inf

@@ -159,3 +159,21 @@ def test_albedo_from_level_inverts_level():
         level = t.level(1.0 - a, a, 1.7, 0.8)
         np.testing.assert_allclose(np.asarray(t.albedo_from_level(level, 1.7, 0.8)), np.asarray(a), atol=1e-9)
         assert float(t.max_level(1.7, 0.8)) >= float(jnp.max(level))
+
+
+@pytest.mark.slow
+def test_adding_doubling_subsurface_against_the_direct_rough_solver():
+    """Second method: the solver's own bidirectional output under the rough Torrance--Sparrow boundary
+    (``adding_doubling_brf(..., include_surface=False)``: only the light that entered; the boundary's operators
+    discretised on the solver's quadrature) against the transport's subsurface term (Eq. 2's form, rho_dt in and
+    out, the level from the smooth-boundary solve). Measured: +0.5..+4.4 % over alpha' 0.3-0.999 at eta 1.73,
+    45/0 deg, m = 0.05 and 0.2 (the transport assumes the light inside diffuse, and carries the rough boundary by
+    its rho_dt); tolerance 5 %."""
+    from naraehon_fit.optics import adding_doubling_brf
+
+    a = jnp.asarray([0.3, 0.5, 0.7, 0.8, 0.9, 0.95, 0.98, 0.99, 0.995, 0.999])
+    for m in (0.05, 0.2):
+        direct = np.asarray(adding_doubling_brf(a, jnp.inf, 0.0, 1.73, m, 45.0, 0.0, include_surface=False))
+        ours = np.asarray(get_transport("adding_doubling").subsurface(Geometry(45.0, 0.0), 1.0 - a, a, 1.73, m))
+        rel = ours / direct - 1.0
+        assert np.all(np.abs(rel) <= 0.05), (m, rel)

@@ -4,8 +4,8 @@ its attributes (iteration, walkers, dimensions, fingerprint, random state) remov
 
 The property, the independent truth here: resuming from it either raises an InputError that names the file (never
 another exception), or continues a chain whose every stored step is finite, of the run's walkers and dimensions, and
-whose first ``resumed_from`` steps are the file's own, bit for bit; where the bytes were damaged behind HDF5's back
-(garbage, truncation), the original run's own (the file's checksums must catch any change that matters).
+whose first ``resumed_from`` steps are the file's own as HDF5 wrote them, bit for bit, even where the bytes were
+then damaged behind HDF5's back (garbage, truncation: the file's checksums must catch any change that matters).
 """
 
 from __future__ import annotations
@@ -120,15 +120,20 @@ def _chain_or_none(path: pathlib.Path) -> np.ndarray | None:
 def test_resume_from_a_damaged_chain_names_the_file_or_continues_it(chain_file, tmp_path_factory, changes):
     path = tmp_path_factory.getbasetemp() / f"fuzz_chain_{next(_COUNTER)}.h5"
     shutil.copy(chain_file, path)
-    for m in changes:
+    # HDF5's own changes first, the raw damage last: HDF5 is never asked to write into a file it cannot parse
+    # (which may crash the library itself, a case no reader can defend against in process)
+    library = [m for m in changes if m[0] not in ("bytes", "truncate")]
+    raw = [m for m in changes if m[0] in ("bytes", "truncate")]
+    for m in library:
         try:
             _mutate(path, m)
         except (OSError, KeyError, TypeError, ValueError, RuntimeError, AssertionError):  # too damaged to change
             break
-    # what a resumed chain must begin with: the original steps where the bytes were damaged behind h5py's back
-    # (a checksum must catch that), else the file's own (a file rewritten by h5py is taken as it reads)
-    raw = [m[0] in ("bytes", "truncate") for m in changes]
-    expected = _chain_or_none(chain_file if all(raw) else path) if all(raw) or not any(raw) else None
+    # what a resumed chain must begin with: the file's own steps as h5py reads them before the raw damage (a
+    # checksum must catch any raw change that matters)
+    expected = _chain_or_none(path)
+    for m in raw:
+        _mutate(path, m)
     lp, mu, _ = gauss_lp(NDIM)
     try:
         chain = run_emcee(lp, mu, OPTS, chain_path=path, resume=True, max_steps=STEPS + 20)
@@ -140,7 +145,7 @@ def test_resume_from_a_damaged_chain_names_the_file_or_continues_it(chain_file, 
     assert chain.samples.shape == (STEPS + 20, WALKERS, NDIM)
     assert np.all(np.isfinite(chain.samples)) and np.all(np.isfinite(chain.log_prob))
     assert 0 <= chain.resumed_from <= STEPS
-    if chain.resumed_from and (all(raw) or not any(raw)):  # (mixed: no one truth to compare with)
+    if chain.resumed_from:
         assert expected is not None
         np.testing.assert_array_equal(chain.samples[: chain.resumed_from], expected[: chain.resumed_from])
 

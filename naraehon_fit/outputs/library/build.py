@@ -8,9 +8,8 @@ any grain number of Table 1 or any size in µm on request, predicted by the fitt
 * ``render``: the same medium as a renderer needs it, the darkening folded into the albedo. A renderer has no
   "darkening" knob, so the reduced albedo alpha_r is chosen so that the dipole's total diffuse reflectance is
   the darkened one, R(alpha_r) = (d_ref/d)^k R(alpha') (:func:`~naraehon_fit.optics.albedo_from_total`), at the
-  same reduced extinction sigma_t' = sigma_a + sigma_s' (R the level of the fit's transport,
-  :meth:`~naraehon_fit.physics.transport.Transport.level`, inverted with that of the render transport: the fit's
-  own, or adding-doubling where a dipole fit is re-mapped for a path tracer); sigma_a = (1 - alpha_r) sigma_t',
+  same reduced extinction sigma_t' = sigma_a + sigma_s' (R: the fit transport's level, inverted with the render
+  transport's: the fit's own, or adding-doubling for a re-mapped dipole fit); sigma_a = (1 - alpha_r) sigma_t',
   sigma_s = alpha_r sigma_t' with an isotropic phase function (g = 0, so sigma_s is sigma_s'). For a law
   without darkening the factor is 1 and ``render`` equals the model;
 * ``rgb``: a linear-sRGB reduction. Per channel c, the albedo alpha_c is the one whose model reflectance factor
@@ -115,8 +114,8 @@ def _wide(geometry: Geometry) -> Geometry:
 def _rgb_set(
     w, target, geom_ref, eta_c, m, sigma_t, normalization: Normalization, rho_dt_method: RhoDtMethod, render: str
 ):
-    """The RGB channels' albedo (the render transport's inverse of the boundary-corrected target) and sigma_t'.
-    The boundary: RF = spec + t_i t_o R (the dipole's alpha' = 1 has R = 1: (0, 1) gives t_i t_o)."""
+    """The RGB channels' albedo (the render transport's inverse of the target, boundary removed: RF = spec +
+    t_i t_o R, and the dipole's alpha' = 1 has R = 1, so (0, 1) gives t_i t_o) and sigma_t'."""
     spec_c, t_io = reflectance_components(geom_ref, 0.0, 1.0, eta_c, m, normalization, rho_dt_method=rho_dt_method)
     r_c = (target - spec_c) / t_io
     transport = get_transport(render)
@@ -402,9 +401,8 @@ def pigment_entry(
     """The library entry of one fit: its parameters and the grains asked for (default: the measured ones);
     ``remap``: render media of a dipole fit made for adding-doubling (:func:`build_document`)."""
     fm = fit.model
-    render = fm.transport
-    if remap and not get_transport(fm.transport).path_traced:
-        render = next(n for n in transport_names() if get_transport(n).path_traced)
+    path_traced = [n for n in transport_names() if get_transport(n).path_traced]
+    render = path_traced[0] if remap and fm.transport not in path_traced else fm.transport
     reqs, measured_sizes = _requested_grains(fit, grains)
     params = _parameters(fit.raw)
     prov = fit.raw.get("provenance", {})
