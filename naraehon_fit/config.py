@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import os
 import pathlib
+import re
 import typing
 from typing import Any, Literal
 
@@ -26,7 +27,7 @@ import yaml
 from pydantic import BaseModel, Field, PrivateAttr, ValidationError, field_validator
 
 from naraehon_fit.errors import InputError
-from naraehon_fit.files import sha256_bytes
+from naraehon_fit.files import read_input, safe_name, sha256_bytes
 from naraehon_fit.fit.options import FitOptions, ModelOptions
 from naraehon_fit.physics.geometry import Geometry
 from naraehon_fit.physics.grains import grain_size_table
@@ -40,6 +41,15 @@ from naraehon_fit.yamlio import key_path, load_yaml
 __all__ = ["ENV_DATA_ROOT", "Config", "GeometrySpec", "MeasurementEntry", "NoiseSpec", "load_config"]
 
 ENV_DATA_ROOT = "NARAEHON_DATA"
+
+
+def _folder_name(pigment: str) -> str:
+    """The default output folder's name for ``pigment``: the name itself when it is a plain file name (letters,
+    digits, ``_``, ``-``, ``.``, not starting with a dot, at most 64 characters), else
+    :func:`naraehon_fit.files.safe_name` of it, so that no pigment name can lead outside ``out/``."""
+    if re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}", pigment) and ".." not in pigment:
+        return pigment
+    return safe_name(pigment) or "pigment"
 
 
 def _no_nul(value: Any) -> Any:
@@ -174,7 +184,7 @@ class Config(StrictModel):
     @property
     def output_dir(self) -> pathlib.Path:
         """Where the fit writes its results (``output``, relative to the config's folder; default out/<pigment>)."""
-        out = self.output if self.output is not None else f"out/{self.pigment}"
+        out = self.output if self.output is not None else f"out/{_folder_name(self.pigment)}"
         return (self.base_dir / out).resolve()
 
     def fit_wavelengths_nm(self) -> np.ndarray:
@@ -317,16 +327,13 @@ def load_config(path: str | os.PathLike, data_root: str | os.PathLike | None = N
     **Returns:** the validated :class:`Config`. Problems are :class:`InputError` naming the file, line and key
     path.
     """
-    p = pathlib.Path(path)
-    if not p.is_file():
-        raise InputError("config file not found" if not p.exists() else "config path is not a file", file=str(path))
-    raw = p.read_bytes()
+    raw = read_input(path, "config file")
     data, lines = _parse_yaml(raw, str(path))
     try:
         cfg = Config.model_validate(data)
     except ValidationError as e:
         raise _validation_error(e, str(path), lines) from None
-    cfg._path = p.resolve()
+    cfg._path = pathlib.Path(path).resolve()
     cfg._sha256 = sha256_bytes(raw)
     cfg._lines = lines
     root = data_root if data_root is not None else os.environ.get(ENV_DATA_ROOT) or None

@@ -2,7 +2,7 @@
 through :func:`read_json`.
 
 A file from a stranger is refused with an :class:`~naraehon_fit.errors.InputError` naming the file (and the line,
-where there is one) when it is missing, a folder or unreadable, is not UTF-8, is not valid JSON, nests too deeply,
+where there is one) when it is missing, a folder, a device or pipe, unreadable or too large, is not UTF-8, is not valid JSON, nests too deeply,
 repeats a key within one object (``json`` would silently keep the last), or holds the non-standard literals
 ``NaN``, ``Infinity`` and ``-Infinity`` (the package never writes them: a missing value is ``null``).
 """
@@ -11,28 +11,12 @@ from __future__ import annotations
 
 import json
 import os
-import pathlib
 from typing import Any
 
 from naraehon_fit.errors import InputError
+from naraehon_fit.files import read_input
 
-__all__ = ["parse_json", "read_bytes", "read_json"]
-
-
-def read_bytes(path: str | os.PathLike[str], what: str = "file") -> bytes:
-    """The bytes of ``path``; a missing, folder or unreadable path is an InputError naming it (``what`` names the
-    kind of file in the message, e.g. ``"fit file"``)."""
-    file = os.fspath(path)
-    try:
-        return pathlib.Path(file).read_bytes()
-    except FileNotFoundError:
-        raise InputError(f"{what} not found", file=file) from None
-    except IsADirectoryError:
-        raise InputError(f"is a folder, not a {what}", file=file) from None
-    except PermissionError:
-        raise InputError("permission denied", file=file) from None
-    except OSError as e:
-        raise InputError(f"cannot be read ({e.strerror or e})", file=file) from None
+__all__ = ["parse_json", "read_json"]
 
 
 def _no_constant(name: str) -> Any:
@@ -68,5 +52,6 @@ def parse_json(data: bytes | str, file: str | None = None) -> Any:
 
 
 def read_json(path: str | os.PathLike[str], what: str = "file") -> Any:
-    """:func:`parse_json` of the file at ``path`` (errors as :func:`read_bytes` and :func:`parse_json`)."""
-    return parse_json(read_bytes(path, what), os.fspath(path))
+    """:func:`parse_json` of the file at ``path``, read by :func:`naraehon_fit.files.read_input` (a regular file
+    of at most ``MAX_INPUT_BYTES``; ``what`` names the kind of file in its messages)."""
+    return parse_json(read_input(path, what), os.fspath(path))

@@ -289,16 +289,20 @@ def test_an_export_writes_only_inside_its_folder_whatever_the_pigment_name(tmp_p
     assert all(p.name == "fit.json" for p in outside), outside
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="config.py output_dir: the default 'out/{pigment}' is not sanitised (owned by the CLI/config helper)",
-)
 def test_default_output_folder_stays_inside_out_whatever_the_pigment(tmp_path):
     from naraehon_fit.config import load_config
 
     cfg = tmp_path / "c.yaml"
     cfg.write_text("pigment: ../../escaped\nmeasurements:\n  - {file: a.csv, grain: 9}\n")
     assert load_config(cfg).output_dir.is_relative_to((tmp_path / "out").resolve())
+
+
+def test_a_plain_pigment_name_keeps_its_folder_name(tmp_path):
+    from naraehon_fit.config import load_config
+
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text("pigment: gunjo-artificial_9.5\nmeasurements:\n  - {file: a.csv, grain: 9}\n")
+    assert load_config(cfg).output_dir == (tmp_path / "out" / "gunjo-artificial_9.5").resolve()
 
 
 _UNSAFE = [

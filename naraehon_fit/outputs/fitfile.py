@@ -34,9 +34,9 @@ import numpy as np
 import pydantic
 
 from naraehon_fit.errors import InputError
-from naraehon_fit.files import sha256_bytes, sha256_file, write_bytes_atomic
+from naraehon_fit.files import read_input, sha256_bytes, sha256_file, write_bytes_atomic
 from naraehon_fit.fit import FittedModel
-from naraehon_fit.jsonio import parse_json, read_bytes
+from naraehon_fit.jsonio import parse_json
 from naraehon_fit.outputs.colour import delta_e2000
 
 __all__ = [
@@ -251,7 +251,7 @@ def read_fit(path: str | os.PathLike[str]) -> FitFile:
     **Raises:** :class:`~naraehon_fit.InputError` for a missing, unreadable, non-converged or malformed file.
     """
     path = os.fspath(path)
-    data = read_bytes(path, "fit file")
+    data = read_input(path, "fit file")
     return FitFile(path=path, sha256=sha256_bytes(data), raw=_parse_json(data, path))
 
 

@@ -22,6 +22,7 @@ from collections.abc import Callable
 from typing import Any, NoReturn
 
 from naraehon_fit.errors import InputError
+from naraehon_fit.files import read_input
 from naraehon_fit.outputs.library import COLOUR_MODES, GrainRequest
 from naraehon_fit.outputs.renderers import RENDERERS
 from naraehon_fit.physics.geometry import Geometry
@@ -59,11 +60,9 @@ def _line_of(text: str, key: str) -> int | None:
 
 
 def _read_yaml(path: str) -> tuple[str, dict[str, Any]]:
+    data = read_input(path, "scene file")
     try:
-        with open(path, encoding="utf-8-sig") as fh:
-            text = fh.read()
-    except FileNotFoundError:
-        raise InputError("scene file not found", file=path) from None
+        text = data.decode("utf-8-sig")
     except UnicodeDecodeError as e:
         raise InputError(f"not UTF-8 text ({e.reason} at byte {e.start})", file=path) from None
     raw, _ = load_yaml(text, path)

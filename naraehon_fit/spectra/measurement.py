@@ -11,8 +11,8 @@ from typing import Any
 import numpy as np
 
 from naraehon_fit.errors import InputError
-from naraehon_fit.files import write_text_atomic
-from naraehon_fit.jsonio import parse_json, read_bytes
+from naraehon_fit.files import read_input, write_text_atomic
+from naraehon_fit.jsonio import parse_json
 from naraehon_fit.physics.geometry import Geometry
 from naraehon_fit.startup.helper import run
 
@@ -187,7 +187,7 @@ class Measurement:
             text, file = source, None
         else:
             file = str(source)
-            text = read_bytes(source, "measurement file")
+            text = read_input(source, "measurement file")
         return cls.from_dict(parse_json(text, file), file=file)
 
 
