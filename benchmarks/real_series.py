@@ -108,7 +108,7 @@ def cv_timing(runs: int, out: pathlib.Path) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     ap.add_argument("--out", help="folder for the fits (default: a temporary folder)")
     ap.add_argument("--only", help="comma-separated series: " + ",".join(CONFIGS))
     ap.add_argument("--runs", type=int, default=3)

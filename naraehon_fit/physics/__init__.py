@@ -26,6 +26,7 @@ from naraehon_fit.physics.microfacet import (
 )
 from naraehon_fit.physics.pigment import (
     PigmentParameters as PigmentParameters,
+    law_coefficients as law_coefficients,
     law_terms as law_terms,
     predict_spectrum as predict_spectrum,
     resolve_rho_dt_method as resolve_rho_dt_method,
@@ -49,6 +50,7 @@ __all__ = [
     "dipole_profile",
     "dipole_total",
     "fresnel_dielectric",
+    "law_coefficients",
     "law_terms",
     "predict_spectrum",
     "reflectance_components",

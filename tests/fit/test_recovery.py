@@ -5,8 +5,9 @@ documented box and generates the spectra with ``predict_spectrum``; the fit sees
 std. Checked here:
 
 * recovery: noise-free truths of three small shapes fitted with default settings reproduce every spectrum to
-  <= 1e-5 relative RMS (the battery's target). A case the current search misses is kept, marked
-  ``xfail(strict=True)`` with its cause, so that it flips when the global search lands;
+  <= 1e-5 relative RMS (the battery's target). A case the search misses is kept, marked
+  ``xfail(strict=True)`` with its cause (``XFAIL``), so that it flips when the search is fixed; the slow
+  battery test asks the target of 10 truths (20 fits);
 * the box sampler: every drawn shape and truth lies inside the documented box (the numbers, the sizes, d_ref
   within the series, every registered law and every geometry kind drawn);
 * the classification of a miss: the truth projected into the fit's parametrisation reproduces the generated
@@ -48,10 +49,18 @@ SHAPES = {
 LOCAL_MINIMUM = "the current search stops in a local minimum (the truth's cost is lower): issue 18 §1"
 
 
+# name -> the reason it fails with the current fit (xfail, strict): none of the three does (2026-12-17, with the
+# global search in the tree); LOCAL_MINIMUM is the reason to give a case that starts failing.
+XFAIL: dict[str, str] = {}
+# Too slow to compile for the default suite: 1219 s on the shared 2-core machine at load average ~25 (the other
+# two: 95 s and 115 s at load 12-25).
+SLOW = {"power-hemispherical"}
+
+
 def _recovery_params():
-    xfail = {}  # name -> reason, measured with the current fit (see the module docstring)
     for name in SHAPES:
-        marks = [pytest.mark.xfail(strict=True, reason=xfail[name])] if name in xfail else []
+        marks = [pytest.mark.xfail(strict=True, reason=XFAIL[name])] if name in XFAIL else []
+        marks += [pytest.mark.slow] if name in SLOW else []
         yield pytest.param(name, marks=marks, id=name)
 
 
@@ -205,7 +214,6 @@ def test_battery_records_every_case(battery):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=LOCAL_MINIMUM)
 def test_battery_meets_the_noise_free_target(battery):
     data, _ = battery
     assert data["summary"]["noise_free"]["within_1e-5"] >= 0.99

@@ -73,7 +73,7 @@ def test_dipole_export_warns_with_the_albedo_and_the_difference(tmp_path, caplog
         q = float(dipole_vs_path_tracer(albedo[lo], float(np.mean(g["eta"])), theta))
         expected = f"{100 * q:+.0f} % at albedo {albedo[lo]:.3f}"
         assert expected in note and expected in msg
-        assert "--remap" in msg
+        assert "--remap" in msg  # (the Mitsuba file spells it without the XML-illegal "--")
         # a dark medium: the path tracer renders its subsurface part well below the dipole's
         assert q < -0.2
 
@@ -149,6 +149,11 @@ def test_adding_doubling_export_renders_the_fitted_spectrum_in_mitsuba(tmp_path)
     xml = slab_scene_xml(str(out / "materials.xml"), material_id(p["name"], g), incidence_deg=theta, spp=64, size=8)
     mean, se = render_reflectance_factor(xml, theta, seed=3)
     target = np.asarray(g["rgb"]["target_linear_srgb"])
-    for c in range(3):
+    # channels with a medium to render: a channel whose target lies below the boundary's specular part alone is
+    # out of the model's gamut (its albedo is clipped to 0) and renders the specular part only
+    albedo = np.asarray(g["rgb"]["albedo"])
+    checked = [c for c in range(3) if albedo[c] > 0.05]
+    assert checked
+    for c in checked:
         tol = 4.0 * se[c] + 0.02 * target[c]
         assert abs(mean[c] - target[c]) <= tol, (c, mean[c], target[c], tol)

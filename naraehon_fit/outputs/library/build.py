@@ -70,7 +70,7 @@ from naraehon_fit.outputs.library.model import (
 from naraehon_fit.physics import rho_dt_hemispherical_average
 from naraehon_fit.physics.geometry import Geometry
 from naraehon_fit.physics.grains import roughness_from_grain
-from naraehon_fit.physics.pigment import PigmentParameters, law_terms, resolve_rho_dt_method
+from naraehon_fit.physics.pigment import PigmentParameters, law_coefficients, resolve_rho_dt_method
 from naraehon_fit.physics.reflectance import reflectance_components
 from naraehon_fit.physics.transport import get_transport, transport_names
 from naraehon_fit.version import __version__
@@ -150,9 +150,8 @@ def _grain_core(
     """Everything for one grain size d (µm): the model's and the render medium (its albedo reproduces the fit
     ``transport``'s level with the ``render`` transport's), the swatch's spectral RF at the fit geometry, and the
     RGB reduction at the reference geometry (see the module doc)."""
-    sa, eta = params.sigma_a, params.eta
-    s_mult, dark = law_terms(params, law, d)
-    ss = params.sigma_s_prime * s_mult
+    eta = params.eta
+    sa, ss, dark = (jnp.asarray(x) for x in law_coefficients(params, law, d))
     m = roughness_from_grain(d, params.m_ref, params.d_ref_um, params.beta)
     fit_t, render_t = get_transport(transport), get_transport(render)
     mu_ref = math.cos(math.radians(geom_ref.incidence_deg))

@@ -50,13 +50,21 @@ def _mi_rgb(name: str, v) -> str:
     return f'<rgb name="{name}" value="' + ", ".join(f"{b:.9g}" for b in v) + '"/>'
 
 
+def _xml_comment_text(text: str) -> str:
+    """``text`` made legal inside an XML comment: no ``--`` (even after the replacement: ``---``) and no ``-`` at
+    its end."""
+    while "--" in text:
+        text = text.replace("--", "-")
+    return text[:-1] + "_" if text.endswith("-") else text
+
+
 _USAGE = [
     '  Use: a shape with <ref id="ID_boundary"/> and <ref name="interior" id="ID_medium"/> (volumetric,',
     '  path traced by volpath), or <ref id="ID_plastic"/> (surface approximation, no lateral transport).',
     "  Approximations: roughdielectric uses Smith masking, not the V-cavity G of the fit; Beckmann alpha = m.",
     "  A fit made with the dipole: the path tracer solves the transport that the dipole approximates (each",
     "  material's note gives the difference; BENCHMARKS.md 'export'); one made with adding_doubling (or",
-    "  exported with --remap) has the path tracer's transport.",
+    "  exported with the remap option of fit-pigment export) has the path tracer's transport.",
     "  roughplastic: diffuse_reflectance = R * tbar (R the total diffuse reflectance of the medium,",
     "  tbar = 2 int rho_dt(mu) mu dmu), nonlinear=false, so that its diffuse lobe is about rho_dt(i) rho_dt(o) R;",
     "  with Mitsuba's own rough transmittances it renders 4-9 % below the model for m <= 0.2, up to ~29 % at",
@@ -100,11 +108,13 @@ def _material_lines(p, g, mid: str, colour: str) -> list[str]:
     albedo, sigma_t, smax, eta, eta_note, diffuse = _medium_values(p, g, colour)
     m = g["roughness_m"]
     return [
-        (
-            f"    <!-- {p['name']} grain {g['grain']} ({g['grain_size_um']:g} um): sigma_t = scale x (values in "
-            f"[0, 1]) in mm^-1, Beckmann m = {m:.6g}, eta = {eta:.6g}{eta_note} -->"
-        ),
-        f"    <!-- {transport_note(p, g, colour).replace('--', '-')} -->",
+        "    <!-- "
+        + _xml_comment_text(
+            f"{p['name']} grain {g['grain']} ({g['grain_size_um']:g} um): sigma_t = scale x (values in "
+            f"[0, 1]) in mm^-1, Beckmann m = {m:.6g}, eta = {eta:.6g}{eta_note}"
+        )
+        + " -->",
+        f"    <!-- {_xml_comment_text(transport_note(p, g, colour))} -->",
         f'    <medium type="homogeneous" id="{mid}_medium">',
         f"        {albedo}",
         f"        {sigma_t}",
@@ -139,8 +149,8 @@ def write_mitsuba(doc: LibraryLike, out_dir: str, colour: str = "spectral") -> l
     """
     doc = as_json(doc)
     out = ['<?xml version="1.0" encoding="utf-8"?>', "<!--"]
-    out += ["  " + s.replace("--", "-") for s in header_lines(doc, colour)]
-    out += [*_USAGE, "-->", '<scene version="3.0.0">']
+    out += ["  " + _xml_comment_text(s) for s in header_lines(doc, colour)]
+    out += [*(_xml_comment_text(s) for s in _USAGE), "-->", '<scene version="3.0.0">']
     for p, g, mid in materials(doc):
         check_mode(doc, g, colour)
         out += _material_lines(p, g, mid, colour)

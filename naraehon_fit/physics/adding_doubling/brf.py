@@ -72,6 +72,16 @@ def surface_reflectance_factor(
     return math.pi * f_r
 
 
+def _cosines(incidence_deg: ArrayLike, view_deg: ArrayLike, azimuth_deg: ArrayLike) -> tuple[Array, Array]:
+    """The cosines of the incidence and view angles (degrees, checked when concrete); Python floats stay weakly
+    typed, so that float32 inputs elsewhere keep the result in float32."""
+    check_range("incidence_deg", incidence_deg, 0.0, 90.0, hi_open=True, unit="degrees")
+    check_range("view_deg", view_deg, 0.0, 90.0, hi_open=True, unit="degrees")
+    check_range("azimuth_deg", azimuth_deg, -360.0, 360.0, unit="degrees")
+    return jnp.cos(jnp.deg2rad(jnp.asarray(incidence_deg))), jnp.cos(jnp.deg2rad(jnp.asarray(view_deg)))
+
+
+# long: the public entry point's docstring (every argument with its unit and range) is most of it
 def adding_doubling_brf(
     albedo: ArrayLike,
     optical_thickness: ArrayLike,
@@ -130,12 +140,7 @@ def adding_doubling_brf(
         ValueError: a concrete input is outside its range, or ``n_quad`` is not an even integer >= 4.
     """
     check_common(albedo, optical_thickness, g, eta, m, substrate, n_quad)
-    check_range("incidence_deg", incidence_deg, 0.0, 90.0, hi_open=True, unit="degrees")
-    check_range("view_deg", view_deg, 0.0, 90.0, hi_open=True, unit="degrees")
-    check_range("azimuth_deg", azimuth_deg, -360.0, 360.0, unit="degrees")
-    # (Python floats stay weakly typed: float32 inputs elsewhere keep the result in float32)
-    mu_i = jnp.cos(jnp.deg2rad(jnp.asarray(incidence_deg)))
-    mu_v = jnp.cos(jnp.deg2rad(jnp.asarray(view_deg)))
+    mu_i, mu_v = _cosines(incidence_deg, view_deg, azimuth_deg)
     problem = problem_of(albedo, optical_thickness, g, eta, m, mu_i, mu_v, substrate)
     layered = isinstance(substrate, SubstrateLayer)
     out = solve(problem, n_quad=n_quad, delta_m=delta_m, rough=m is not None, layered=layered, boundary=boundary)
