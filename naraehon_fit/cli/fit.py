@@ -11,17 +11,19 @@ from __future__ import annotations
 import argparse
 import pathlib
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
 from rich.console import Console
+from rich.markup import escape
 from rich.status import Status
 
 from naraehon_fit.cli.messages import print_error
 from naraehon_fit.cli.summary import posterior_lines, summary_tables
 from naraehon_fit.config import Config, load_config
-from naraehon_fit.errors import FitFailed, InputError
+from naraehon_fit.errors import FitFailed, FitWarning, InputError
 from naraehon_fit.fit import (
     CrossValidation,
     FitOptions,
@@ -148,6 +150,20 @@ def _fit_and_write(
 ) -> _Outcome:
     """Fit, compare the laws (``--compare-laws``), sample the posterior (unless ``--no-posterior`` or the config
     turns it off) and write fit.json, fit.png and the posterior's files; ``timings`` receives the stages'."""
+    with warnings.catch_warnings():
+        # the fit's warnings (a parameter at a bound, ...) are in result.warnings: the summary prints them once
+        warnings.simplefilter("ignore", FitWarning)
+        return _fit_and_write_all(args, inputs, status, timings, cache, t_start)
+
+
+def _fit_and_write_all(
+    args: argparse.Namespace,
+    inputs: _Inputs,
+    status: Status,
+    timings: dict[str, Any],
+    cache: str | None,
+    t_start: float,
+) -> _Outcome:
     cfg, fit_options = inputs.config, inputs.fit_options
 
     def progress(msg: str) -> None:
@@ -263,6 +279,8 @@ def _print_summary(out: Console, outcome: _Outcome, t_start: float) -> None:
     result = outcome.result
     for tbl in summary_tables(result, outcome.delta_e, outcome.comparison, outcome.cv, outcome.choice):
         out.print(tbl)
+    for line in result.warnings:
+        out.print("[yellow]warning:[/] " + escape(line))
     pinned = result.at_bounds()
     if pinned:
         out.print("[yellow]at a bound of its range (the data push it there; no 1σ):[/] " + "; ".join(pinned))
