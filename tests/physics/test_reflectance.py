@@ -172,11 +172,15 @@ def test_rho_dt_is_evaluated_once_per_direction_not_per_wavelength(kind):
     ss = np.full(n_wl, 1.5)
     with (
         mock.patch("naraehon_fit.physics.reflectance.rho_dt", counting),
+        mock.patch("naraehon_fit.physics.transport.dipole.rho_dt", counting),
         mock.patch.object(_rho_dt, "rho_dt", counting),
     ):
         out = nf.reflectance_factor(g, sa, ss, 1.5, 0.3)
     assert out.shape == (n_wl,)
-    assert 1 <= len(calls) <= 2, calls
+    # bidirectional: rho_dt(i), rho_dt(o); hemispherical: rho_dt(i) for the specular part and again in the
+    # transport's subsurface part (eagerly twice; under jit XLA merges the identical computations), and the
+    # hemispherical average's nodes, once
+    assert 1 <= len(calls) <= 3, calls
     for shape in calls:
         assert n_wl not in shape, f"rho_dt evaluated per wavelength: argument shape {shape}"
 

@@ -111,10 +111,12 @@ def test_gauss_newton_decrease_limited_step_against_bounded_lsq():
 
 
 def test_stopped_early_is_not_stationary(series):
-    """Two steps from the start are far from a minimum: the predicted decrease is large, so the run is a
-    failure, never reported as a result, and the message gives the decrease."""
+    """Two steps from the data-driven start (the global search off: its design points are solved too) are far
+    from a minimum: the predicted decrease is large, so the run is a failure, never reported as a result, and the
+    message gives the decrease."""
+    fit = FitOptions.model_validate({**FIT.model_dump(), "max_steps": 2, "global_search": {"points": 0}})
     with pytest.raises(FitFailed, match="would lower the cost by"):
-        fit_pigment(series, MODEL, FIT.model_copy(update={"max_steps": 2}))
+        fit_pigment(series, MODEL, fit)
 
 
 def test_stationary_tol_must_be_non_negative():
