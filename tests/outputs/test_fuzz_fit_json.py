@@ -113,7 +113,7 @@ def _use(path: pathlib.Path) -> None:
         assert spectrum.shape == model.wavelength_nm.shape and np.all(np.isfinite(spectrum))
 
 
-@fuzz_settings(share=0.4)
+@fuzz_settings()
 @given(m=mutations())
 def test_a_strangers_fit_json_is_usable_or_an_input_error_naming_the_file(tmp_path_factory, m):
     path = tmp_path_factory.getbasetemp() / f"fuzz_fit_{next(_COUNTER)}.json"

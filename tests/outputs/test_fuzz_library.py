@@ -70,7 +70,7 @@ def _use(path) -> None:
             assert g["grain_size_um"] > 0 and math.isfinite(g["grain_size_um"])
 
 
-@fuzz_settings(share=0.2)
+@fuzz_settings()
 @given(m=mutations())
 def test_a_strangers_library_is_usable_or_an_input_error_naming_the_file(tmp_path_factory, library_doc, m):
     path = tmp_path_factory.getbasetemp() / f"fuzz_library_{next(_COUNTER)}.json"

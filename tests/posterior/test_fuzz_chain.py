@@ -115,7 +115,7 @@ def _chain_or_none(path: pathlib.Path) -> np.ndarray | None:
 # HDF5 cannot release the ids of objects whose metadata failed its checksum: h5py reports that as an ignored
 # exception when the object is garbage-collected (printed, never raised)
 @pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
-@fuzz_settings(0.4)
+@fuzz_settings()
 @given(changes=st.lists(mutations(), min_size=1, max_size=3))
 def test_resume_from_a_damaged_chain_names_the_file_or_continues_it(chain_file, tmp_path_factory, changes):
     path = tmp_path_factory.getbasetemp() / f"fuzz_chain_{next(_COUNTER)}.h5"

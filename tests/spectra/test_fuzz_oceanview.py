@@ -104,7 +104,7 @@ def _read(tmp, files: dict[str, bytes], **kw):
     return out, paths
 
 
-@fuzz_settings(0.6)
+@fuzz_settings()
 @given(data=exports(), fmt=st.sampled_from(["oceanview", "spectrasuite"]), unit=st.sampled_from([None, "percent"]))
 def test_oceanview_reader_returns_a_valid_measurement_or_names_the_file(tmp_path_factory, data, fmt, unit):
     out, paths = _read(tmp_path_factory.getbasetemp(), {"s": data}, format=fmt, unit=unit)
@@ -114,7 +114,7 @@ def test_oceanview_reader_returns_a_valid_measurement_or_names_the_file(tmp_path
         _check_measurement(out)
 
 
-@fuzz_settings(0.4)
+@fuzz_settings()
 @given(
     sample=exports(counts=True, n=12),
     dark=st.one_of(exports(counts=True, n=12), exports(counts=True)),
