@@ -49,11 +49,17 @@ def test_against_iadpython_grid():
     grid = list(itertools.product(ALBEDOS, THICKNESSES, GS, ETAS))
     a, b, g, eta = (np.array(col) for col in zip(*grid, strict=True))
     t0 = time.perf_counter()
-    ours = adr(a, b, g, eta, n_quad=N_QUAD)
+    # in batches of 45 (one compiled shape): a jitted batch of a few hundred slabs was seen to stall on XLA's CPU
+    # thread pool (issue 15 note); the batch size does not change the values
+    parts = [
+        adr(a[i : i + 45], b[i : i + 45], g[i : i + 45], eta[i : i + 45], n_quad=N_QUAD) for i in range(0, a.size, 45)
+    ]
+    r_total = np.concatenate([np.asarray(p.r_total) for p in parts])
+    t_total = np.concatenate([np.asarray(p.t_total) for p in parts])
     ours_time = time.perf_counter() - t0
     ref = np.array([_iad_rt(*case, N_QUAD) for case in grid])
-    err_r = np.abs(np.asarray(ours.r_total) - ref[:, 0])
-    err_t = np.abs(np.asarray(ours.t_total) - ref[:, 1])
+    err_r = np.abs(r_total - ref[:, 0])
+    err_t = np.abs(t_total - ref[:, 1])
     worst = int(np.argmax(np.maximum(err_r, err_t)))
     msg = f"max |dR| {err_r.max():.2e}, max |dT| {err_t.max():.2e}, worst at {grid[worst]} ({ours_time:.1f} s)"
     assert err_r.max() <= 1e-4 and err_t.max() <= 1e-4, msg
