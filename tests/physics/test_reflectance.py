@@ -172,7 +172,7 @@ def test_rho_dt_is_evaluated_once_per_direction_not_per_wavelength(kind):
     ss = np.full(n_wl, 1.5)
     with (
         mock.patch("naraehon_fit.physics.reflectance.rho_dt", counting),
-        mock.patch("naraehon_fit.physics.transport.dipole.rho_dt", counting),
+        mock.patch("naraehon_fit.physics.transport.base.rho_dt", counting),
         mock.patch.object(_rho_dt, "rho_dt", counting),
     ):
         out = nf.reflectance_factor(g, sa, ss, 1.5, 0.3)

@@ -25,8 +25,8 @@ from naraehon_fit.errors import InputError
 from naraehon_fit.physics.domain import check_range
 from naraehon_fit.physics.geometry import Geometry
 from naraehon_fit.physics.microfacet import Normalization
-from naraehon_fit.physics.rho_dt import Method, rho_dt, rho_dt_hemispherical_average
-from naraehon_fit.physics.transport.base import Transport
+from naraehon_fit.physics.rho_dt import Method
+from naraehon_fit.physics.transport.base import Transport, boundary_factor
 from naraehon_fit.physics.transport.level_table import ETA_RANGE, tabulated_level
 from naraehon_fit.physics.transport.registry import register
 from naraehon_fit.physics.transport.solver_level import adding_doubling_level
@@ -71,12 +71,7 @@ class AddingDoublingTransport(Transport):
         self.check_geometry(geometry)
         cos_i = math.cos(math.radians(geometry.incidence_deg))
         level = self.level(sigma_a, sigma_s_prime, eta, cos_i)
-        t_i = rho_dt(cos_i, roughness, eta, normalization, method=rho_dt_method)
-        if geometry.kind == "bidirectional":
-            cos_o = math.cos(math.radians(geometry.view_deg))
-            t_o = rho_dt(cos_o, roughness, eta, normalization, method=rho_dt_method)
-            return t_i * t_o * level
-        return t_i * rho_dt_hemispherical_average(roughness, eta, normalization) * level
+        return boundary_factor(geometry, roughness, eta, normalization, rho_dt_method) * level
 
     def level(
         self, sigma_a: ArrayLike, sigma_s_prime: ArrayLike, eta: ArrayLike, mu_i: float = 1.0

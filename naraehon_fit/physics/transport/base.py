@@ -21,6 +21,7 @@ and never compare its name.
 from __future__ import annotations
 
 import abc
+import math
 from typing import ClassVar, cast
 
 import jax
@@ -30,12 +31,29 @@ from jaxtyping import Array, ArrayLike, Float
 from naraehon_fit.errors import InputError
 from naraehon_fit.physics.geometry import Geometry
 from naraehon_fit.physics.microfacet import Normalization
-from naraehon_fit.physics.rho_dt import Method
+from naraehon_fit.physics.rho_dt import Method, rho_dt, rho_dt_hemispherical_average
 
-__all__ = ["Transport"]
+__all__ = ["Transport", "boundary_factor"]
 
 # Bisection steps of the generic albedo inversion: the bracket [0, 1] shrinks to 2^-60 (below float64's spacing).
 _BISECTION_STEPS = 60
+
+
+def boundary_factor(
+    geometry: Geometry,
+    roughness: ArrayLike,
+    eta: ArrayLike,
+    normalization: Normalization = "unit",
+    rho_dt_method: Method = "quadrature",
+) -> Float[Array, "..."]:
+    r"""The boundary's part of Eq. (2)'s subsurface term, which every transport shares: bidirectional
+    :math:`\rho_{dt}(\omega_i)\,\rho_{dt}(\omega_o)`, directional--hemispherical
+    :math:`\rho_{dt}(\omega_i)\cdot 2\int_0^1\rho_{dt}(\mu)\mu\,d\mu` (dimensionless)."""
+    t_i = rho_dt(math.cos(math.radians(geometry.incidence_deg)), roughness, eta, normalization, method=rho_dt_method)
+    if geometry.kind == "bidirectional":
+        t_o = rho_dt(math.cos(math.radians(geometry.view_deg)), roughness, eta, normalization, method=rho_dt_method)
+        return t_i * t_o
+    return t_i * rho_dt_hemispherical_average(roughness, eta, normalization)
 
 
 class Transport(abc.ABC):

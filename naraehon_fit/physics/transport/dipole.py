@@ -10,7 +10,6 @@ dipole's total diffuse reflectance under wide illumination. Hemispherical:
 
 from __future__ import annotations
 
-import math
 from typing import ClassVar
 
 from jaxtyping import Array, ArrayLike, Float
@@ -18,8 +17,8 @@ from jaxtyping import Array, ArrayLike, Float
 from naraehon_fit.physics.dipole import albedo_from_total, dipole_disk, dipole_total
 from naraehon_fit.physics.geometry import Geometry
 from naraehon_fit.physics.microfacet import Normalization
-from naraehon_fit.physics.rho_dt import Method, rho_dt, rho_dt_hemispherical_average
-from naraehon_fit.physics.transport.base import Transport
+from naraehon_fit.physics.rho_dt import Method
+from naraehon_fit.physics.transport.base import Transport, boundary_factor
 from naraehon_fit.physics.transport.registry import register
 
 __all__ = ["DipoleTransport"]
@@ -47,17 +46,11 @@ class DipoleTransport(Transport):
     ) -> Float[Array, "..."]:
         """Eq. (2)'s subsurface part with the dipole (module docstring); arguments as
         :meth:`Transport.subsurface`."""
-        cos_i = math.cos(math.radians(geometry.incidence_deg))
         if geometry.spot_radius_mm is None or geometry.wide:
             diffuse = dipole_total(sigma_a, sigma_s_prime, eta)
         else:
             diffuse = dipole_disk(geometry.spot_radius_mm, sigma_a, sigma_s_prime, eta)
-        t_i = rho_dt(cos_i, roughness, eta, normalization, method=rho_dt_method)
-        if geometry.kind == "bidirectional":
-            cos_o = math.cos(math.radians(geometry.view_deg))
-            t_o = rho_dt(cos_o, roughness, eta, normalization, method=rho_dt_method)
-            return t_i * t_o * diffuse
-        return t_i * rho_dt_hemispherical_average(roughness, eta, normalization) * diffuse
+        return boundary_factor(geometry, roughness, eta, normalization, rho_dt_method) * diffuse
 
     def level(
         self, sigma_a: ArrayLike, sigma_s_prime: ArrayLike, eta: ArrayLike, mu_i: float = 1.0
