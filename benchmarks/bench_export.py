@@ -105,7 +105,19 @@ def gray_materials(directory: str, albedo: float, m: float, eta: float) -> tuple
         "schema_version": SCHEMA_VERSION,
         "colour_mode": "rgb",
         "generator": {"version": "benchmark", "created_utc": "-"},
-        "pigments": [{"name": "gray", "grains": [grain]}],
+        "pigments": [
+            {
+                "name": "gray",
+                "grains": [grain],
+                "measurement_geometry": {
+                    "incidence_deg": 45.0,
+                    "view_deg": 0.0,
+                    "azimuth_deg": 180.0,
+                    "spot_radius_mm": None,
+                    "kind": "bidirectional",
+                },
+            }
+        ],
     }
     os.makedirs(directory, exist_ok=True)
     (path,) = write_mitsuba(doc, directory, "rgb")

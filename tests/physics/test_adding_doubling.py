@@ -39,6 +39,39 @@ def _iad_rt(a, b, g, eta, quad_pts):
     return float(ur1), float(ut1)
 
 
+_STALL_SCRIPT = """
+import numpy as np
+import naraehon_fit
+from naraehon_fit.physics import adding_doubling_reflectance as adr
+rng = np.random.default_rng(2)
+n = 300
+a, tau = rng.uniform(0, 0.999, n), np.where(rng.uniform(size=n) < 0.2, np.inf, 10 ** rng.uniform(-2, 2, n))
+g, eta = rng.uniform(-0.5, 0.9, n), rng.uniform(1, 2, n)
+out = adr(a, tau, g, eta, n_quad=16)
+np.save({path!r}, np.stack([a, tau, g, eta, np.asarray(out.r_total), np.asarray(out.t_total)]))
+"""
+
+
+def test_large_batches_do_not_stall(tmp_path):
+    """A batch of 300 slabs in one call returns (in a child process with a time limit, so that a deadlock fails the
+    test instead of hanging the suite), and agrees with the same slabs solved a few at a time to 1e-12.
+
+    Before the solver chunked its batch (.core.BATCH_CHUNK), one vmapped batch of 112 slabs or more deadlocked
+    XLA's CPU runtime on the first call, every thread idle (jaxlib 0.10.2); 300 random slabs did so every time."""
+    import subprocess
+    import sys
+
+    path = tmp_path / "batch.npy"
+    script = _STALL_SCRIPT.format(path=str(path))
+    proc = subprocess.run([sys.executable, "-c", script], check=False, capture_output=True, text=True, timeout=400)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    a, tau, g, eta, r_big, t_big = np.load(path)
+    pick = np.arange(0, a.size, 23)
+    small = adr(a[pick], tau[pick], g[pick], eta[pick], n_quad=16)
+    np.testing.assert_allclose(r_big[pick], np.asarray(small.r_total), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(t_big[pick], np.asarray(small.t_total), rtol=0, atol=1e-12)
+
+
 def test_public_names():
     assert optics.adding_doubling_reflectance is adr
     assert "adding_doubling_reflectance" in optics.__all__
@@ -49,13 +82,8 @@ def test_against_iadpython_grid():
     grid = list(itertools.product(ALBEDOS, THICKNESSES, GS, ETAS))
     a, b, g, eta = (np.array(col) for col in zip(*grid, strict=True))
     t0 = time.perf_counter()
-    # in batches of 45 (one compiled shape): a jitted batch of a few hundred slabs was seen to stall on XLA's CPU
-    # thread pool (issue 15 note); the batch size does not change the values
-    parts = [
-        adr(a[i : i + 45], b[i : i + 45], g[i : i + 45], eta[i : i + 45], n_quad=N_QUAD) for i in range(0, a.size, 45)
-    ]
-    r_total = np.concatenate([np.asarray(p.r_total) for p in parts])
-    t_total = np.concatenate([np.asarray(p.t_total) for p in parts])
+    ours = adr(a, b, g, eta, n_quad=N_QUAD)  # one call of 180 slabs (chunked inside: .core.BATCH_CHUNK)
+    r_total, t_total = np.asarray(ours.r_total), np.asarray(ours.t_total)
     ours_time = time.perf_counter() - t0
     ref = np.array([_iad_rt(*case, N_QUAD) for case in grid])
     err_r = np.abs(r_total - ref[:, 0])

@@ -182,8 +182,7 @@ def test_float32():
 @pytest.mark.slow
 @pytest.mark.parametrize("dtype", [np.float64, np.float32])
 def test_finite_at_the_edges(dtype):
-    """Albedo 0 and 1, thickness 0 and inf, eta 1, m from 0.01 to 1: finite values and gradients (m = 1e-3 gives
-    NaN gradients in eta and m in float64: not yet supported below m = 0.01)."""
+    """Albedo 0 and 1, thickness 0 and inf, eta 1, m from 1e-4 to 1: finite values and gradients."""
     cases = np.array(
         [
             (0.0, 1.0, 1.5, 0.2),
@@ -191,6 +190,8 @@ def test_finite_at_the_edges(dtype):
             (0.5, 0.0, 1.5, 0.2),
             (0.5, 1.0, 1.0, 0.2),
             (0.9, math.inf, 1.5, 1e-2),
+            (0.9, math.inf, 1.5, 1e-3),
+            (0.7, math.inf, 1.5, 1e-4),
             (0.9, math.inf, 1.5, 1.0),
             (1.0, 0.0, 1.0, 0.5),
         ],
@@ -206,3 +207,25 @@ def test_finite_at_the_edges(dtype):
     assert np.isfinite(np.asarray(values)).all()
     for gr in grads:
         assert np.isfinite(np.asarray(gr)).all()
+
+
+@pytest.mark.parametrize("m", [1e-4, 1e-3, 3e-3])
+def test_gradients_near_the_smooth_limit(m):
+    """Gradients in albedo, eta and m of the 45/0 reflectance factor at nearly smooth boundaries are finite and
+    agree with central differences (relative 1e-4 of the largest, steps 1e-6 in albedo and eta, 1e-3 m in m).
+    Before a double-where in the rough operators' closure ratio, m = 1e-3 gave NaN in eta and m (float64)."""
+
+    def f(a, eta, mm):
+        return adding_doubling_brf(a, math.inf, 0.0, eta, mm, 45.0, 0.0)
+
+    x = (0.7, 1.5, m)
+    grads = [float(g) for g in jax.grad(f, argnums=(0, 1, 2))(*x)]
+    steps = (1e-6, 1e-6, 1e-3 * m)
+    for i, (g, h) in enumerate(zip(grads, steps, strict=True)):
+        up = list(x)
+        down = list(x)
+        up[i] += h
+        down[i] -= h
+        fd = (float(f(*up)) - float(f(*down))) / (2.0 * h)
+        assert math.isfinite(g)
+        assert abs(g - fd) <= 1e-4 * max(abs(v) for v in grads) + 1e-3 * abs(fd), (i, g, fd)

@@ -22,7 +22,15 @@ from naraehon_fit.physics.adding_doubling.response import SlabResponse, as_surfa
 from naraehon_fit.physics.adding_doubling.rough import BoundaryModel, rough_boundary
 from naraehon_fit.physics.adding_doubling.stack import below_layer, homogeneous_layer
 
-__all__ = ["Problem", "solve", "solve_one"]
+__all__ = ["BATCH_CHUNK", "Problem", "chunk_size", "solve", "solve_one"]
+
+#: the most matrix elements, slabs times (n_quad + 1)^2, in one vmapped step of the solver (see :func:`_solve_jit`)
+BATCH_CHUNK = 16384
+
+
+def chunk_size(n_quad: int) -> int:
+    """Slabs per vmapped step: BATCH_CHUNK // (n_quad + 1)^2, at least 1 (56 at the default n_quad = 16)."""
+    return max(1, BATCH_CHUNK // (n_quad + 1) ** 2)
 
 
 class Problem(NamedTuple):
@@ -78,8 +86,17 @@ def _solve_jit(
 
     if not any(batched):
         return one(*args)
-    axes = tuple(0 if b else None for b in batched)
-    return jax.vmap(one, in_axes=axes)(*args)
+    mapped = tuple(x for x, b in zip(args, batched, strict=True) if b)
+
+    def one_of_batched(xs: tuple[Array, ...]) -> SlabResponse:
+        it = iter(xs)
+        return one(*(next(it) if b else x for x, b in zip(args, batched, strict=True)))
+
+    # Slabs in chunks (chunk_size), one chunk vmapped at a time (lax.map): with a vmapped batch of 112 slabs or more
+    # at n_quad = 16 (64 at n_quad = 32), XLA's CPU runtime (jaxlib 0.10.2; its batched matrix products run as
+    # YNNPACK fusions) deadlocked on the first call, every thread idle
+    # (tests/physics/test_adding_doubling.py::test_large_batches_do_not_stall).
+    return cast(SlabResponse, jax.lax.map(one_of_batched, mapped, batch_size=chunk_size(n_quad)))
 
 
 def solve(

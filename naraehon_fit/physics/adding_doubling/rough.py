@@ -128,9 +128,14 @@ def _close(k: Array, target: Array, rows: Array, cols: Array) -> Array:
 
 
 def _ratio(target: Array, total: Array) -> Array:
-    """target / total clipped to [0, 4] (1 where total is 0)."""
+    """target / total clipped to [0, 4] (1 where total is 0).
+
+    The quotient is formed only where it lies below the clip (double-where): at a tiny total (a nearly smooth
+    boundary, m ~ 1e-3) target / total overflows, and its gradient, inf times the clip's 0, would be NaN."""
     ok = total > 0
-    return jnp.clip(jnp.where(ok, target, 1.0) / jnp.where(ok, total, 1.0), 0.0, 4.0)
+    inside = ok & (target <= 4.0 * total)
+    quotient = jnp.where(inside, target, 1.0) / jnp.where(inside, total, 1.0)
+    return jnp.where(inside, jnp.clip(quotient, 0.0, 4.0), jnp.where(ok, 4.0, 1.0))
 
 
 def _blend(m: Array) -> Array:

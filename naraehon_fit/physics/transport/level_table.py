@@ -64,7 +64,7 @@ def chebyshev_coefficients(mu_i: float) -> np.ndarray:
     lo, hi = ETA_RANGE
     eta = lo + 0.5 * (hi - lo) * (_nodes(N_ETA) + 1.0)
 
-    # one eta (N_S albedos) per call: a jitted solve of a much larger batch has been seen to hang on CPU. In a
+    # one eta (N_S albedos) per call, one compiled shape. In a
     # thread of its own: JAX's tracing state is per thread, so the solver runs now even when the coefficients are
     # first asked for inside a trace (a fit's jitted program).
     def solve() -> np.ndarray:
