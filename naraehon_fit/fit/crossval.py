@@ -4,8 +4,9 @@ A fold is the whole series with the left-out fraction's measurements masked, not
 weights are multiplied by :data:`MASK_WEIGHT` (1e-6, so their share of the cost is 1e-12 of what it would be;
 an exact zero would make the residuals' JVP rule divide 0 by 0), and their data are replaced, for the
 data-driven start, by a log-size interpolation of the fractions kept (nothing of the left-out spectrum enters the
-fold's fit). Every fold then has the same shapes and the same static structure, so all folds run the one solve
-program (traced once, then taken from the traced-program cache: :mod:`naraehon_fit.startup.programs`).
+fold's fit). Every fold then has the same shapes and the same static structure, so all folds are solved by one
+compiled program, vmapped over the folds, from the full series' solution and each fold's data-driven start
+(:mod:`.folds`; ``batched=False``: one fit of its own per fold, global search included, in a loop).
 
 Because the masked weights must be per point, a fold is always a std-weighted fit: for a series without a std
 every point gets the same std, the residual scale of the full-series fit (the minimiser does not depend on it;
@@ -34,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from naraehon_fit.errors import FitFailed, InputError
+from naraehon_fit.fit.folds import fit_folds
 from naraehon_fit.fit.options import FitOptions, ModelOptions
 from naraehon_fit.fit.pipeline import fit_pigment
 from naraehon_fit.fit.problem import FitProblem, prepare
@@ -106,7 +108,8 @@ class CrossValidation:
         grain_law, eta_model: the model validated; d_ref_um: the reference size every fold used, µm.
         wavelength_nm: the fit grid, nm.
         predictions: one per measurement of the series, in the series' order.
-        timings: seconds (``total_s``, ``per_fold_s``).
+        timings: seconds: ``total_s``, and ``folds_s`` (the batch of folds; ``batched`` true) or ``per_fold_s``
+            (one fit per fold).
         warnings: the warnings the folds' fits raised (each once).
     """
 
@@ -312,6 +315,59 @@ def _run_folds(
     return predictions, per_fold, caught
 
 
+def _fold_problems(
+    problem: FitProblem, folds: list[np.ndarray], model: ModelOptions, fit: FitOptions, sigma0: float
+) -> list[FitProblem]:
+    """Every fold's prepared problem (masked series; the same structure for all)."""
+    return [prepare(_masked_series(problem, sigma0, idx), model, fit) for idx in folds]
+
+
+def _run_folds_batched(
+    problem: FitProblem,
+    folds: list[np.ndarray],
+    model: ModelOptions,
+    fit: FitOptions,
+    sigma0: float,
+    score: ColourDifference,
+    reference: FitResult,
+    progress: Callable[[str], None] | None,
+) -> tuple[list[FoldPrediction], float] | None:
+    """Every fold solved in one program (:func:`~naraehon_fit.fit.folds.fit_folds`) and scored: (the
+    predictions in the series' order, seconds); None when ``reference``'s parameters are not laid out as the
+    folds' (it was fitted with other options)."""
+    t1 = time.perf_counter()
+    if progress is not None:
+        progress(f"cross-validation: {len(folds)} folds in one batch")
+    fold_problems = _fold_problems(problem, folds, model, fit, sigma0)
+    ys = np.stack([fp.y for fp in fold_problems])
+    ws = np.stack([fp.weight for fp in fold_problems])
+    theta_full = np.asarray(reference.theta)
+    if theta_full.shape != (fold_problems[0].param.size,):
+        return None  # the full fit's parameters are laid out otherwise (other options): no shared start
+    fits = fit_folds(fold_problems[0], fit, ys, ws, theta_full)
+    predictions: list[FoldPrediction] = []
+    for j, idx in enumerate(folds):
+        data = problem.y[idx]
+        if not fits.usable[j]:
+            for i in idx:
+                label, d = _label(problem, int(i)), float(problem.d_um[i])
+                predictions.append(
+                    FoldPrediction(j, int(i), label, d, None, problem.y[i], None, None, None, fits.status[j])
+                )
+            continue
+        pred = fits.prediction[j][idx]
+        de = np.atleast_1d(score(problem.wavelength_nm, pred, data))
+        for row, i in enumerate(idx):
+            rms = float(np.sqrt(np.mean((pred[row] - data[row]) ** 2)))
+            rel = rms / float(np.sqrt(np.mean(data[row] ** 2)))
+            label, d = _label(problem, int(i)), float(problem.d_um[i])
+            predictions.append(
+                FoldPrediction(j, int(i), label, d, pred[row], data[row], float(de[row]), rms, rel, fits.status[j])
+            )
+    predictions.sort(key=lambda p: p.index)
+    return predictions, time.perf_counter() - t1
+
+
 def cross_validate(
     measurements: Sequence[Measurement],
     model: ModelOptions | None = None,
@@ -321,6 +377,7 @@ def cross_validate(
     k: int | None = None,
     progress: Callable[[str], None] | None = None,
     colour_difference: ColourDifference | None = None,
+    batched: bool = True,
 ) -> CrossValidation:
     """Cross-validate a model on a grain series: each fold's fit predicts the fractions it leaves out.
 
@@ -334,6 +391,8 @@ def cross_validate(
         progress: optional callback receiving a message per fold.
         colour_difference: ``f(wavelength_nm, predicted, measured) -> CIEDE2000 per spectrum``; default
             :func:`naraehon_fit.outputs.colour.delta_e2000`.
+        batched: solve all folds in one program from the full series' solution (default; :mod:`.folds`), or
+            (False) fit each fold on its own with every option of ``fit`` (global search included).
 
     Returns:
         The :class:`CrossValidation`: one :class:`FoldPrediction` per measurement. A fold whose fit fails is
@@ -356,7 +415,18 @@ def cross_validate(
     fold_model, fold_fit = _fold_options(model, fit, reference.problem.param.d_ref_um)
     sigma0 = max(reference.residual_scale, 1e-12 * float(np.max(np.abs(problem.y))))
     score = colour_difference or default_colour_difference()
-    predictions, per_fold, caught = _run_folds(problem, folds, fold_model, fold_fit, sigma0, score, progress)
+    batch = (
+        _run_folds_batched(problem, folds, fold_model, fold_fit, sigma0, score, reference, progress)
+        if batched
+        else None
+    )
+    if batch is not None:
+        predictions, folds_s = batch
+        timings: dict[str, Any] = {"folds_s": folds_s, "batched": True}
+        caught: list[str] = []
+    else:
+        predictions, per_fold, caught = _run_folds(problem, folds, fold_model, fold_fit, sigma0, score, progress)
+        timings = {"per_fold_s": per_fold, "batched": False}
     return CrossValidation(
         scheme=scheme,
         n_folds=len(folds),
@@ -365,6 +435,6 @@ def cross_validate(
         d_ref_um=float(reference.problem.param.d_ref_um),
         wavelength_nm=problem.wavelength_nm,
         predictions=tuple(predictions),
-        timings={"total_s": time.perf_counter() - t0, "per_fold_s": per_fold},
+        timings={"total_s": time.perf_counter() - t0, **timings},
         warnings=tuple(dict.fromkeys(caught)),
     )

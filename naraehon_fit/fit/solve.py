@@ -31,8 +31,10 @@ __all__ = [
     "SolveOutput",
     "gauss_newton_decrease",
     "make_solve",
+    "pick_best",
     "program_parts",
     "residual_function",
+    "run_all",
     "solve",
 ]
 
@@ -103,7 +105,7 @@ def program_parts(problem: FitProblem, fit: FitOptions) -> list[bytes | str]:
     return parts
 
 
-def _pick_best(runs: RunOutput, problem: FitProblem, fit: FitOptions):
+def pick_best(runs: RunOutput, problem: FitProblem, fit: FitOptions):
     """(index of the best run, predicted decreases, stationary flags, success flags) over the flattened runs:
     the lowest cost among the usable runs (successful or stationary), else the lowest cost."""
     decrease = jax.vmap(functools.partial(gauss_newton_decrease, rcond=fit.rcond))(runs.jacobian, runs.residuals)
@@ -119,7 +121,7 @@ def _pick_best(runs: RunOutput, problem: FitProblem, fit: FitOptions):
     return best, decrease, stationary, ok
 
 
-def _run_all(solvers, fn, starts, y, w, fit: FitOptions) -> RunOutput:
+def run_all(solvers, fn, starts, y, w, fit: FitOptions) -> RunOutput:
     """Every solver from every start, flattened solver-major. Several starts run one after the other
     (``lax.map``: one compiled loop; each run takes only its own steps, where under ``vmap`` every run would
     step until the slowest had finished)."""
@@ -167,8 +169,8 @@ def make_solve(problem: FitProblem, fit: FitOptions) -> Callable:
         if search_enabled(problem, fit):
             kept, profile_costs, _ = global_starts(problem, fit, y, w, theta0)
             starts = jnp.concatenate([starts, kept], axis=0)
-        runs = _run_all(solvers, fn, starts, y, w, fit)
-        best, decrease, stationary, ok = _pick_best(runs, problem, fit)
+        runs = run_all(solvers, fn, starts, y, w, fit)
+        best, decrease, stationary, ok = pick_best(runs, problem, fit)
         theta = runs.theta[best]
         r = runs.residuals[best]
         return {

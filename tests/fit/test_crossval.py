@@ -155,6 +155,23 @@ def test_a_fold_equals_a_separate_fit_without_that_fraction():
     assert MASK_WEIGHT**2 <= 1e-12
 
 
+def test_batched_folds_equal_one_fit_per_fold():
+    """Second method for the batched folds (one vmapped program from the full fit's solution, no global search):
+    each fold fitted on its own with every option (global search included) predicts the same spectra for a
+    noisy series (0.3 %), to 1e-6 relative."""
+    d_ref = log_middle_um(SIZES)
+    ms = _series("scattering", d_ref, noise=0.003, seed=2)
+    model = _fixed_model("scattering", d_ref)
+    batched = cross_validate(ms, model, FIT)
+    looped = cross_validate(ms, model, FIT, batched=False)
+    assert batched.timings["batched"] and not looped.timings["batched"]
+    assert not batched.failed_folds and not looped.failed_folds
+    for a, b in zip(batched.predictions, looped.predictions, strict=True):
+        assert a.prediction is not None and b.prediction is not None
+        np.testing.assert_allclose(a.prediction, b.prediction, rtol=1e-6, atol=0)
+        assert a.status in ("successful", "stationary")
+
+
 def test_d_ref_is_the_full_series_value_in_every_fold():
     """Under paper/power d_ref is part of the model: with no d_ref given it is the full series' finest size for
     every fold, also the fold that leaves the finest fraction out (the noise-free paper series is then
