@@ -3,7 +3,11 @@
 The covariance of theta is the SVD pseudo-inverse of J^T J at the solution (times the residual variance where
 the residuals are not std-weighted); directions with singular values below ``rcond`` s_max are singular. A
 physical quantity is propagated through its Jacobian; it is undetermined where its gradient loads on a singular
-direction, or where its value sits at a bound of its reparametrisation.
+direction, where its value sits at a bound of its reparametrisation, or where it is coupled to a value that sits at
+a bound (correlation above :data:`BOUND_COUPLING_TOL` in the propagated covariance): the bound, not the data,
+then decided where it lies, and its linearised 1 sigma, conditional on that bound, is not an interval the data
+give (the recovery battery, BENCHMARKS.md "recovery": such values missed their truth by tens to hundreds of
+sigma).
 """
 
 from __future__ import annotations
@@ -17,10 +21,19 @@ from naraehon_fit.fit.parametrisation import UNITS
 from naraehon_fit.fit.problem import FitProblem
 from naraehon_fit.fit.result import Quantity
 
-__all__ = ["NULL_LOADING_TOL", "Covariance", "covariance", "quantities_with_sigma"]
+__all__ = [
+    "BOUND_COUPLING_TOL",
+    "NULL_LOADING_TOL",
+    "Covariance",
+    "bound_coupled",
+    "covariance",
+    "quantities_with_sigma",
+]
 
 # A physical quantity whose gradient has more than this relative weight on a singular direction is "undetermined".
 NULL_LOADING_TOL = 1e-3
+# A quantity whose correlation with a value at a bound exceeds this (in absolute value) is "undetermined".
+BOUND_COUPLING_TOL = 0.5
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -35,6 +48,7 @@ class Covariance:
         variance: the residual variance unit (1 for std-weighted residuals).
         sigma_q: the 1 sigma of each flattened quantity, NaN where undetermined.
         determined: which flattened quantities the data determine (no loading on a singular direction).
+        cov_q: the propagated covariance of the flattened quantities, (n_q, n_q).
     """
 
     cov_theta: np.ndarray
@@ -44,6 +58,7 @@ class Covariance:
     variance: float
     sigma_q: np.ndarray
     determined: np.ndarray
+    cov_q: np.ndarray
 
 
 def covariance(problem: FitProblem, r: np.ndarray, jac: np.ndarray, jq: np.ndarray, rcond: float) -> Covariance:
@@ -72,14 +87,36 @@ def covariance(problem: FitProblem, r: np.ndarray, jac: np.ndarray, jq: np.ndarr
     vk = v[:, keep]
     cov = s2 * (vk / (s[keep] ** 2)) @ vk.T
     vnull = v[:, ~keep]
-    var_q = np.einsum("ij,jk,ik->i", jq, cov, jq)
+    cov_q = jq @ cov @ jq.T
+    var_q = np.diagonal(cov_q).copy()
     norm_g = np.linalg.norm(jq, axis=1)
     load = np.linalg.norm(jq @ vnull, axis=1) if vnull.size else np.zeros(jq.shape[0])
     with np.errstate(invalid="ignore", divide="ignore"):
         rel_load = np.where(norm_g > 0, load / norm_g, 0.0)
     determined = rel_load < NULL_LOADING_TOL
     sigma_q = np.where(determined, np.sqrt(np.maximum(var_q, 0.0)), np.nan)
-    return Covariance(cov, s, vnull, rank, s2, sigma_q, determined)
+    return Covariance(cov, s, vnull, rank, s2, sigma_q, determined, cov_q)
+
+
+def bound_coupled(cov_q: np.ndarray, at_bound: np.ndarray) -> np.ndarray:
+    """Which flattened quantities are correlated, beyond :data:`BOUND_COUPLING_TOL`, with one at a bound.
+
+    Arguments:
+        cov_q: the propagated covariance of the flattened quantities, (n_q, n_q).
+        at_bound: which of them sit at a bound, (n_q,).
+
+    Returns:
+        (n_q,) flags (False where nothing is at a bound; the values at a bound themselves included).
+    """
+    hit = np.asarray(at_bound, dtype=bool)
+    if not hit.any():
+        return np.zeros(hit.shape, dtype=bool)
+    sd = np.sqrt(np.maximum(np.diagonal(cov_q), 0.0))
+    ok = np.isfinite(sd) & (sd > 0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = cov_q[:, hit] / (np.where(ok, sd, 1.0)[:, None] * np.where(ok[hit], sd[hit], 1.0)[None, :])
+    corr = np.where(ok[:, None] & ok[hit][None, :], corr, 0.0)
+    return hit | (np.max(np.abs(corr), axis=1) > BOUND_COUPLING_TOL)
 
 
 def quantities_with_sigma(
@@ -98,19 +135,23 @@ def quantities_with_sigma(
     param = problem.param
     shapes = jax.eval_shape(param.quantities, jax.ShapeDtypeStruct(theta.shape, theta.dtype))
     bounds_hit = param.at_bound(theta)
-    quantities: dict[str, Quantity] = {}
+    slices: dict[str, slice] = {}
+    flat_hit = np.zeros(q.shape, dtype=bool)
     pos = 0
     for name, sds in shapes.items():
-        size = int(np.prod(sds.shape))
-        sl = slice(pos, pos + size)
-        pos += size
+        slices[name] = slice(pos, pos + int(np.prod(sds.shape)))
+        pos = slices[name].stop
+        if name in bounds_hit:
+            flat_hit[slices[name]] = np.broadcast_to(bounds_hit[name], sds.shape).ravel() != 0
+    coupled = bound_coupled(cov.cov_q, flat_hit)
+    quantities: dict[str, Quantity] = {}
+    for name, sds in shapes.items():
+        sl = slices[name]
         hit = bounds_hit.get(name)
-        det = cov.determined[sl].reshape(sds.shape)
-        sig = cov.sigma_q[sl].reshape(sds.shape)
         if hit is not None:
             hit = np.broadcast_to(hit, sds.shape).copy()
-            det = det & (hit == 0)
-            sig = np.where(det, sig, np.nan)
+        det = (cov.determined[sl] & ~coupled[sl]).reshape(sds.shape)
+        sig = np.where(det, cov.sigma_q[sl].reshape(sds.shape), np.nan)
         quantities[name] = Quantity(name, q[sl].reshape(sds.shape), sig, det, UNITS.get(name, "1"), at_bound=hit)
     for name, value in param.fixed_quantities().items():
         if name not in quantities:
