@@ -4,8 +4,8 @@ The covariance of theta is the SVD pseudo-inverse of J^T J at the solution (time
 the residuals are not std-weighted); directions with singular values below ``rcond`` s_max are singular. A
 physical quantity is propagated through its Jacobian; it is undetermined where its gradient loads on a singular
 direction, where its value sits at a bound of its reparametrisation, or where it is coupled to a value that sits at
-a bound (correlation above :data:`BOUND_COUPLING_TOL` in the propagated covariance): the bound, not the data,
-then decided where it lies, and its linearised 1 sigma, conditional on that bound, is not an interval the data
+a bound (correlation above :data:`BOUND_COUPLING_TOL` in the propagated covariance; sigma_s' at its upper bound
+excepted, see :func:`_coupling_source`): the bound, not the data, then decided where it lies, and its linearised 1 sigma, conditional on that bound, is not an interval the data
 give (the recovery battery, BENCHMARKS.md "recovery": such values missed their truth by tens to hundreds of
 sigma).
 """
@@ -119,6 +119,17 @@ def bound_coupled(cov_q: np.ndarray, at_bound: np.ndarray) -> np.ndarray:
     return hit | (np.max(np.abs(corr), axis=1) > BOUND_COUPLING_TOL)
 
 
+def _coupling_source(name: str, bounds_hit: dict[str, np.ndarray]) -> np.ndarray:
+    """Where ``name``'s values at a bound make the values coupled to them undetermined: every bound of a scalar;
+    for sigma_s' (and sigma_a, sigma_t, which share its scale) only the lower bound. At its upper bound the mean
+    free path is far below every length of the measurement (the spot, the grain), the limit in which the length
+    scale drops out of the reflectance (wide illumination): what is coupled to it is the value of that limit,
+    which the data do determine (the shipped gunjo example: eta, m_ref and beta within 0.4 sigma of the truth)."""
+    if name in ("sigma_s_prime", "sigma_a", "sigma_t"):
+        return np.asarray(bounds_hit["sigma_s_prime"]) == -1
+    return np.asarray(bounds_hit[name]) != 0
+
+
 def quantities_with_sigma(
     problem: FitProblem, theta: np.ndarray, q: np.ndarray, cov: Covariance
 ) -> dict[str, Quantity]:
@@ -142,7 +153,7 @@ def quantities_with_sigma(
         slices[name] = slice(pos, pos + int(np.prod(sds.shape)))
         pos = slices[name].stop
         if name in bounds_hit:
-            flat_hit[slices[name]] = np.broadcast_to(bounds_hit[name], sds.shape).ravel() != 0
+            flat_hit[slices[name]] = np.broadcast_to(_coupling_source(name, bounds_hit), sds.shape).ravel()
     coupled = bound_coupled(cov.cov_q, flat_hit)
     quantities: dict[str, Quantity] = {}
     for name, sds in shapes.items():

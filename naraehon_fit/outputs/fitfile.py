@@ -320,8 +320,10 @@ def _spectrum_entries(result, delta_e: np.ndarray) -> list[dict[str, Any]]:
 
 _IDENTIFIABILITY_NOTE = (
     "A quantity is 'undetermined' (sigma null) when its gradient lies on a singular direction of the "
-    "Jacobian, or it sits at a bound of its range (at_bound: the data push it against the bound): the "
-    "data do not fix it and the reported value is only where the solver stopped. Under "
+    "Jacobian, it sits at a bound of its range (at_bound: the data push it against the bound), or it is "
+    "correlated (|r| > 0.5) with a value at a bound (sigma_s' at its upper bound, the limit where the length "
+    "scale drops out, excepted): the data do not fix it and the reported value is only where the solver "
+    "stopped. Under "
     "illumination much wider than the diffusion length only alpha' is determined, not sigma_a and "
     "sigma_s' separately (MODEL.md). 'poorly determined': 1 sigma above half the value."
 )
