@@ -255,25 +255,29 @@ def _label(problem: FitProblem, i: int) -> str:
 
 
 def _score_fold(
-    j: int, idx: np.ndarray, problem: FitProblem, result: FitResult | FitFailed, colour_difference: ColourDifference
+    j: int,
+    idx: np.ndarray,
+    problem: FitProblem,
+    spectra: np.ndarray | None,
+    status: str,
+    colour_difference: ColourDifference,
 ) -> list[FoldPrediction]:
-    """The predictions of fold ``j`` for its left-out measurements ``idx``."""
+    """The predictions of fold ``j`` for its left-out measurements ``idx``, from the fold's model spectra of the
+    whole series (n_meas, n_wl), or None where the fold failed (``status`` then says why)."""
     out = []
     data = problem.y[idx]
-    if isinstance(result, FitFailed):
+    if spectra is None:
         for i in idx:
             label, d = _label(problem, int(i)), float(problem.d_um[i])
-            out.append(FoldPrediction(j, int(i), label, d, None, problem.y[i], None, None, None, str(result)))
+            out.append(FoldPrediction(j, int(i), label, d, None, problem.y[i], None, None, None, status))
         return out
-    pred = np.asarray(result.model_spectra)[idx]
+    pred = np.asarray(spectra)[idx]
     de = np.atleast_1d(colour_difference(problem.wavelength_nm, pred, data))
     for row, i in enumerate(idx):
         rms = float(np.sqrt(np.mean((pred[row] - data[row]) ** 2)))
         rel = rms / float(np.sqrt(np.mean(data[row] ** 2)))
         label, d = _label(problem, int(i)), float(problem.d_um[i])
-        out.append(
-            FoldPrediction(j, int(i), label, d, pred[row], data[row], float(de[row]), rms, rel, result.report.status)
-        )
+        out.append(FoldPrediction(j, int(i), label, d, pred[row], data[row], float(de[row]), rms, rel, status))
     return out
 
 
@@ -310,7 +314,10 @@ def _run_folds(
         t1 = time.perf_counter()
         result = _fit_fold(_masked_series(problem, sigma0, idx), model, fit, caught)
         per_fold.append(time.perf_counter() - t1)
-        predictions += _score_fold(j, idx, problem, result, score)
+        if isinstance(result, FitFailed):
+            predictions += _score_fold(j, idx, problem, None, str(result), score)
+        else:
+            predictions += _score_fold(j, idx, problem, result.model_spectra, result.report.status, score)
     predictions.sort(key=lambda p: p.index)
     return predictions, per_fold, caught
 
@@ -347,23 +354,8 @@ def _run_folds_batched(
     fits = fit_folds(fold_problems[0], fit, ys, ws, theta_full)
     predictions: list[FoldPrediction] = []
     for j, idx in enumerate(folds):
-        data = problem.y[idx]
-        if not fits.usable[j]:
-            for i in idx:
-                label, d = _label(problem, int(i)), float(problem.d_um[i])
-                predictions.append(
-                    FoldPrediction(j, int(i), label, d, None, problem.y[i], None, None, None, fits.status[j])
-                )
-            continue
-        pred = fits.prediction[j][idx]
-        de = np.atleast_1d(score(problem.wavelength_nm, pred, data))
-        for row, i in enumerate(idx):
-            rms = float(np.sqrt(np.mean((pred[row] - data[row]) ** 2)))
-            rel = rms / float(np.sqrt(np.mean(data[row] ** 2)))
-            label, d = _label(problem, int(i)), float(problem.d_um[i])
-            predictions.append(
-                FoldPrediction(j, int(i), label, d, pred[row], data[row], float(de[row]), rms, rel, fits.status[j])
-            )
+        spectra = fits.prediction[j] if fits.usable[j] else None
+        predictions += _score_fold(j, idx, problem, spectra, fits.status[j], score)
     predictions.sort(key=lambda p: p.index)
     return predictions, time.perf_counter() - t1
 
