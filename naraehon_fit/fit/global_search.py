@@ -38,13 +38,27 @@ from naraehon_fit.fit.problem import FitProblem
 from naraehon_fit.fit.start import spectral_start, start_theta
 from naraehon_fit.fit.transforms import bounded, log_bounded, log_unbounded, unbounded
 
-__all__ = ["DESIGN_BOX", "design_box", "global_starts", "halton", "profile_solver", "search_enabled"]
+__all__ = [
+    "DESIGN_BOX",
+    "LENGTH_SCALE",
+    "design_box",
+    "global_starts",
+    "halton",
+    "length_scale_searched",
+    "profile_solver",
+    "search_enabled",
+]
 
 #: The physically plausible range of each scalar, in its physical unit, that the design covers (m_ref uniform in
 #: log). eta: the relative indices of pigment minerals (about 1.4 to 2.3 in the visible, hematite above); m_ref:
 #: Beckmann rms slopes of powder surfaces at the reference size; beta: the roughness exponent of the law
 #: m = m_ref (d/d_ref)^beta; k, gamma: the grain laws' exponents around their geometric-optics value 1; eta_B:
 #: the Cauchy dispersion of minerals (um^2). The fit's bounds stay wider: this box only places the starts.
+#: The design's length-scale coordinate (not a parameter of its own): a factor on the start's sigma_s', uniform in
+#: log over DESIGN_BOX's (1/30, 30), searched where a measurement has a finite spot (the only geometry whose
+#: reflectance depends on the length scale, not on alpha' alone). The recovery battery's noise-free misses were
+#: fits that stopped with sigma_s' a factor 3-20 from its truth (BENCHMARKS.md "recovery").
+LENGTH_SCALE = "sigma_s_scale"
 DESIGN_BOX = {
     "eta": (1.3, 2.4),
     "eta_A": (1.3, 2.3),
@@ -53,6 +67,7 @@ DESIGN_BOX = {
     "beta": (-1.5, 1.5),
     "k": (0.0, 2.0),
     "gamma": (0.0, 2.0),
+    LENGTH_SCALE: (1.0 / 30.0, 30.0),
 }
 _PRIMES = (2, 3, 5, 7, 11, 13, 17, 19)
 #: design points evaluated together (vmapped) in the loop over the design.
@@ -94,11 +109,26 @@ def _interval(problem: FitProblem, name: str) -> tuple[float, float, bool]:
     return b.lo, b.hi, name == "m_ref"
 
 
+def length_scale_searched(problem: FitProblem) -> bool:
+    """Whether the design searches the length scale (:data:`LENGTH_SCALE`): a measurement with a finite spot."""
+    return any(g.geometry.spot_radius_mm is not None for g in problem.groups)
+
+
 def design_box(problem: FitProblem) -> tuple[list[str], np.ndarray, np.ndarray]:
-    """(free scalar names, lower and upper corner in their unconstrained coordinates) of the design: the
-    :data:`DESIGN_BOX` of each free scalar, kept 1 % of the fit's interval inside its bounds."""
+    """(free scalar names, then :data:`LENGTH_SCALE` where searched; lower and upper corner in their
+    unconstrained coordinates) of the design: the :data:`DESIGN_BOX` of each free scalar, kept 1 % of the fit's
+    interval inside its bounds; the length scale's coordinate is the log of its factor."""
     m = problem.param.model
     names = [s for s in scalar_names(m) if s not in m.fixed]
+    lo, hi = _scalar_box(problem, names)
+    if length_scale_searched(problem):
+        a, b = DESIGN_BOX[LENGTH_SCALE]
+        return [*names, LENGTH_SCALE], np.append(lo, math.log(a)), np.append(hi, math.log(b))
+    return names, lo, hi
+
+
+def _scalar_box(problem: FitProblem, names: list[str]) -> tuple[np.ndarray, np.ndarray]:
+    """The corners of the scalars' design in their unconstrained coordinates."""
     lo_u, hi_u = [], []
     for name in names:
         lo, hi, in_log = _interval(problem, name)
@@ -115,7 +145,7 @@ def design_box(problem: FitProblem) -> tuple[list[str], np.ndarray, np.ndarray]:
             b = max(min(b, hi - margin), lo + margin)
             lo_u.append(float(unbounded(a, lo, hi)))
             hi_u.append(float(unbounded(b, lo, hi)))
-    return names, np.asarray(lo_u), np.asarray(hi_u)
+    return np.asarray(lo_u), np.asarray(hi_u)
 
 
 def search_enabled(problem: FitProblem, fit: FitOptions) -> bool:
@@ -141,13 +171,15 @@ def _design_theta(problem: FitProblem, fit: FitOptions, y, template, names: list
     """theta at one design point ``u`` (unconstrained scalars): the scalars set, the spectral blocks from the data
     given them (:func:`spectral_start`), the instrument scales as in ``template`` (the data-driven start)."""
     param = problem.param
-    values = {name: _physical(problem, name, u[i]) for i, name in enumerate(names)}
+    scalars = [(i, name) for i, name in enumerate(names) if name != LENGTH_SCALE]
+    values = {name: _physical(problem, name, u[i]) for i, name in scalars}
     eta = _scalar_value(problem, values, "eta" if param.model.eta_model == "scalar" else "eta_A", fit.start_eta)
     m_ref = _scalar_value(problem, values, "m_ref", fit.start_m_ref)
     beta = _scalar_value(problem, values, "beta", 0.0)
-    a, t, _ = spectral_start(problem, fit, y, eta, m_ref, beta)
+    log_factor = u[names.index(LENGTH_SCALE)] if LENGTH_SCALE in names else None
+    a, t, _ = spectral_start(problem, fit, y, eta, m_ref, beta, log_sigma_s_factor=log_factor)
     theta = template.at[param.slices["logit_albedo"]].set(a).at[param.slices["log_sigma_s"]].set(t)
-    for i, name in enumerate(names):
+    for i, name in scalars:
         theta = theta.at[param.slices[name]].set(u[i])
     return theta
 

@@ -12,6 +12,7 @@ start inside the domain; the fit itself is unclamped.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import jax.numpy as jnp
 import numpy as np
@@ -110,7 +111,7 @@ def _albedo_logits(law: GrainLaw, m: ModelOptions, est, x: np.ndarray, eta_j, dt
 
 
 def spectral_start(
-    problem: FitProblem, fit: FitOptions, y: Float[Array, "n_meas n_wl"], eta, m_ref, beta
+    problem: FitProblem, fit: FitOptions, y: Float[Array, "n_meas n_wl"], eta, m_ref, beta, log_sigma_s_factor=None
 ) -> tuple[Array, Array, Array]:
     """The spectral blocks of the data-driven start for given scalars (traced: the scalars may be tracers).
 
@@ -120,6 +121,8 @@ def spectral_start(
         y: the data on the fit grid, (n_meas, n_wl).
         eta: the refractive index (the Cauchy A for ``eta_model: cauchy``); m_ref, beta: the roughness law's
             parameters.
+        log_sigma_s_factor: the log of a factor on the start's sigma_s' (traced; None: 0), kept 0.5 % of the
+            log-interval inside the sigma_s' bounds.
 
     Returns:
         (logit alpha' coefficients, unconstrained log sigma_s' coefficients, the grain law's exponent read off
@@ -132,7 +135,13 @@ def spectral_start(
     x = np.log(param.d_ref_um / problem.d_um)  # log(d_ref/d) per measurement
     a, exponent = _albedo_logits(param.law, m, est, x, jnp.asarray(eta, dt), dt)
     sb = m.sigma_s_bounds_per_mm
-    t = float(log_unbounded(_start_sigma_s(problem, fit), sb.lo, sb.hi)) * jnp.ones_like(a)
+    st = _start_sigma_s(problem, fit)
+    if log_sigma_s_factor is None:
+        t = float(log_unbounded(st, sb.lo, sb.hi)) * jnp.ones_like(a)
+    else:
+        span = math.log(sb.hi / sb.lo)
+        p = (math.log(st / sb.lo) + jnp.asarray(log_sigma_s_factor, dt)) / span
+        t = logit(jnp.clip(p, 0.005, 0.995)) * jnp.ones_like(a)
     if param.basis is not None:
         a = jnp.asarray(np.linalg.pinv(param.basis), dt) @ a
     if param.basis_s is not None:

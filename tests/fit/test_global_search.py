@@ -16,7 +16,7 @@ import pytest
 from benchmarks.global_fit import CASES
 from naraehon_fit.errors import FitFailed, FitWarning
 from naraehon_fit.fit import fit_pigment, prepare
-from naraehon_fit.fit.global_search import DESIGN_BOX, design_box, halton
+from naraehon_fit.fit.global_search import DESIGN_BOX, LENGTH_SCALE, design_box, halton
 from naraehon_fit.fit.options import Bounds, FitOptions, GlobalSearch, ModelOptions
 from naraehon_fit.fit.pipeline import _raise_unless_lowest, _run_reports, bound_warnings, lower_cost_elsewhere
 from naraehon_fit.fit.result import Quantity
@@ -52,8 +52,10 @@ def test_design_box_maps_into_the_plausible_box_and_the_bounds():
     model = ModelOptions(grain_law="scattering", eta_model="cauchy", m_ref_bounds=Bounds(lo=0.05, hi=2.0))
     prob = prepare(ms, model, FitOptions())
     names, lo, hi = design_box(prob)
-    assert names == ["eta_A", "eta_B", "m_ref", "beta", "gamma"]
-    for name, a, b in zip(names, lo, hi, strict=True):
+    # the series has a finite spot: the length scale (a factor on the start's sigma_s', its log) is searched too
+    assert names == ["eta_A", "eta_B", "m_ref", "beta", "gamma", LENGTH_SCALE]
+    assert (lo[-1], hi[-1]) == pytest.approx((math.log(1.0 / 30.0), math.log(30.0)), rel=1e-12)
+    for name, a, b in zip(names[:-1], lo, hi, strict=False):
         if name == "m_ref":
             va, vb = (float(log_bounded(u, 0.05, 2.0)) for u in (a, b))
             assert va == pytest.approx(0.05 * math.exp(0.01 * math.log(40.0)), rel=1e-9)  # 0.03 raised inside
