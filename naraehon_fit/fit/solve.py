@@ -28,6 +28,7 @@ from naraehon_fit.fit.start import start_theta
 from naraehon_fit.startup.programs import call_cached
 
 __all__ = [
+    "TIE_RTOL",
     "SolveOutput",
     "gauss_newton_decrease",
     "make_solve",
@@ -37,6 +38,10 @@ __all__ = [
     "run_all",
     "solve",
 ]
+
+
+#: relative cost difference below which two runs tie (:func:`pick_best`); far below the honesty rule's tolerance
+TIE_RTOL = 1e-9
 
 
 def gauss_newton_decrease(jac, r, rcond, max_step=1.0) -> Float[Array, ""]:
@@ -107,7 +112,10 @@ def program_parts(problem: FitProblem, fit: FitOptions) -> list[bytes | str]:
 
 def pick_best(runs: RunOutput, problem: FitProblem, fit: FitOptions):
     """(index of the best run, predicted decreases, stationary flags, success flags) over the flattened runs:
-    the lowest cost among the usable runs (successful or stationary), else the lowest cost."""
+    the lowest cost among the usable runs (successful or stationary), else the lowest cost. Runs whose costs
+    tie within :data:`TIE_RTOL` go to the first of them, the data-driven start's run where it is one: along a
+    direction the data do not fix (sigma_s' under a wide spot) runs from other starts end at the same cost
+    elsewhere, and the choice must not depend on the last digits of their costs."""
     decrease = jax.vmap(functools.partial(gauss_newton_decrease, rcond=fit.rcond))(runs.jacobian, runs.residuals)
     ok = runs.status == SUCCESSFUL
     stationary = (
@@ -116,7 +124,9 @@ def pick_best(runs: RunOutput, problem: FitProblem, fit: FitOptions):
         & (fit.stationary_tol > 0)
     )
     usable = ok | stationary
-    best = jnp.argmin(jnp.where(usable, runs.cost, jnp.inf))
+    masked = jnp.where(usable, runs.cost, jnp.inf)
+    lowest = jnp.min(masked)
+    best = jnp.argmax(masked <= lowest + TIE_RTOL * jnp.abs(lowest))
     best = jnp.where(jnp.any(usable), best, jnp.argmin(runs.cost))
     return best, decrease, stationary, ok
 
