@@ -113,7 +113,8 @@ def program_parts(problem: FitProblem, fit: FitOptions) -> list[bytes | str]:
 def pick_best(runs: RunOutput, problem: FitProblem, fit: FitOptions):
     """(index of the best run, predicted decreases, stationary flags, success flags) over the flattened runs:
     the lowest cost among the usable runs (successful or stationary), else the lowest cost. Runs whose costs
-    tie within :data:`TIE_RTOL` go to the first of them, the data-driven start's run where it is one: along a
+    tie within :data:`TIE_RTOL` go to the first successful one (else the first), the data-driven start's run where
+    it is one: along a
     direction the data do not fix (sigma_s' under a wide spot) runs from other starts end at the same cost
     elsewhere, and the choice must not depend on the last digits of their costs."""
     decrease = jax.vmap(functools.partial(gauss_newton_decrease, rcond=fit.rcond))(runs.jacobian, runs.residuals)
@@ -126,7 +127,8 @@ def pick_best(runs: RunOutput, problem: FitProblem, fit: FitOptions):
     usable = ok | stationary
     masked = jnp.where(usable, runs.cost, jnp.inf)
     lowest = jnp.min(masked)
-    best = jnp.argmax(masked <= lowest + TIE_RTOL * jnp.abs(lowest))
+    tie = masked <= lowest + TIE_RTOL * jnp.abs(lowest)
+    best = jnp.where(jnp.any(tie & ok), jnp.argmax(tie & ok), jnp.argmax(tie))
     best = jnp.where(jnp.any(usable), best, jnp.argmin(runs.cost))
     return best, decrease, stationary, ok
 
