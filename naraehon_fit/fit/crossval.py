@@ -294,70 +294,70 @@ def _fit_fold(series: list[Measurement], model: ModelOptions, fit: FitOptions, c
     return result
 
 
-def _run_folds(
-    problem: FitProblem,
-    folds: list[np.ndarray],
-    model: ModelOptions,
-    fit: FitOptions,
-    sigma0: float,
-    score: ColourDifference,
-    progress: Callable[[str], None] | None,
-) -> tuple[list[FoldPrediction], list[float], list[str]]:
+@dataclasses.dataclass(frozen=True)
+class _Folds:
+    """What every fold's fit shares: the full series' problem, the folds (measurement indices), the folds' model
+    and fit options, the std of a series without one, the colour difference and the progress callback."""
+
+    problem: FitProblem
+    folds: list[np.ndarray]
+    model: ModelOptions
+    fit: FitOptions
+    sigma0: float
+    score: ColourDifference
+    progress: Callable[[str], None] | None
+
+
+def _run_folds(f: _Folds) -> tuple[list[FoldPrediction], list[float], list[str]]:
     """Every fold fitted and scored: (the predictions in the series' order, seconds per fold, warnings)."""
     caught: list[str] = []
     predictions: list[FoldPrediction] = []
     per_fold = []
-    for j, idx in enumerate(folds):
-        if progress is not None:
-            left = ", ".join(f"{problem.d_um[i]:g} µm" for i in idx)
-            progress(f"cross-validation: fold {j + 1}/{len(folds)} (left out: {left})")
+    for j, idx in enumerate(f.folds):
+        if f.progress is not None:
+            left = ", ".join(f"{f.problem.d_um[i]:g} µm" for i in idx)
+            f.progress(f"cross-validation: fold {j + 1}/{len(f.folds)} (left out: {left})")
         t1 = time.perf_counter()
-        result = _fit_fold(_masked_series(problem, sigma0, idx), model, fit, caught)
+        result = _fit_fold(_masked_series(f.problem, f.sigma0, idx), f.model, f.fit, caught)
         per_fold.append(time.perf_counter() - t1)
         if isinstance(result, FitFailed):
-            predictions += _score_fold(j, idx, problem, None, str(result), score)
+            predictions += _score_fold(j, idx, f.problem, None, str(result), f.score)
         else:
-            predictions += _score_fold(j, idx, problem, result.model_spectra, result.report.status, score)
+            predictions += _score_fold(j, idx, f.problem, result.model_spectra, result.report.status, f.score)
     predictions.sort(key=lambda p: p.index)
     return predictions, per_fold, caught
 
 
-def _fold_problems(
-    problem: FitProblem, folds: list[np.ndarray], model: ModelOptions, fit: FitOptions, sigma0: float
-) -> list[FitProblem]:
-    """Every fold's prepared problem (masked series; the same structure for all)."""
-    return [prepare(_masked_series(problem, sigma0, idx), model, fit) for idx in folds]
-
-
-def _run_folds_batched(
-    problem: FitProblem,
-    folds: list[np.ndarray],
-    model: ModelOptions,
-    fit: FitOptions,
-    sigma0: float,
-    score: ColourDifference,
-    reference: FitResult,
-    progress: Callable[[str], None] | None,
-) -> tuple[list[FoldPrediction], float] | None:
+def _run_folds_batched(f: _Folds, reference: FitResult) -> tuple[list[FoldPrediction], float] | None:
     """Every fold solved in one program (:func:`~naraehon_fit.fit.folds.fit_folds`) and scored: (the
     predictions in the series' order, seconds); None when ``reference``'s parameters are not laid out as the
     folds' (it was fitted with other options)."""
     t1 = time.perf_counter()
-    if progress is not None:
-        progress(f"cross-validation: {len(folds)} folds in one batch")
-    fold_problems = _fold_problems(problem, folds, model, fit, sigma0)
+    if f.progress is not None:
+        f.progress(f"cross-validation: {len(f.folds)} folds in one batch")
+    fold_problems = [prepare(_masked_series(f.problem, f.sigma0, idx), f.model, f.fit) for idx in f.folds]
     ys = np.stack([fp.y for fp in fold_problems])
     ws = np.stack([fp.weight for fp in fold_problems])
     theta_full = np.asarray(reference.theta)
     if theta_full.shape != (fold_problems[0].param.size,):
         return None  # the full fit's parameters are laid out otherwise (other options): no shared start
-    fits = fit_folds(fold_problems[0], fit, ys, ws, theta_full)
+    fits = fit_folds(fold_problems[0], f.fit, ys, ws, theta_full)
     predictions: list[FoldPrediction] = []
-    for j, idx in enumerate(folds):
+    for j, idx in enumerate(f.folds):
         spectra = fits.prediction[j] if fits.usable[j] else None
-        predictions += _score_fold(j, idx, problem, spectra, fits.status[j], score)
+        predictions += _score_fold(j, idx, f.problem, spectra, fits.status[j], f.score)
     predictions.sort(key=lambda p: p.index)
     return predictions, time.perf_counter() - t1
+
+
+def _predict(f: _Folds, reference: FitResult, batched: bool) -> tuple[list[FoldPrediction], dict[str, Any], list[str]]:
+    """(the predictions, the folds' timings, their warnings): in one batch where ``batched`` and the full fit's
+    parameters fit the folds' layout, else one fit per fold."""
+    batch = _run_folds_batched(f, reference) if batched else None
+    if batch is not None:
+        return batch[0], {"folds_s": batch[1], "batched": True}, []
+    predictions, per_fold, caught = _run_folds(f)
+    return predictions, {"per_fold_s": per_fold, "batched": False}, caught
 
 
 def cross_validate(
@@ -407,18 +407,8 @@ def cross_validate(
     fold_model, fold_fit = _fold_options(model, fit, reference.problem.param.d_ref_um)
     sigma0 = max(reference.residual_scale, 1e-12 * float(np.max(np.abs(problem.y))))
     score = colour_difference or default_colour_difference()
-    batch = (
-        _run_folds_batched(problem, folds, fold_model, fold_fit, sigma0, score, reference, progress)
-        if batched
-        else None
-    )
-    if batch is not None:
-        predictions, folds_s = batch
-        timings: dict[str, Any] = {"folds_s": folds_s, "batched": True}
-        caught: list[str] = []
-    else:
-        predictions, per_fold, caught = _run_folds(problem, folds, fold_model, fold_fit, sigma0, score, progress)
-        timings = {"per_fold_s": per_fold, "batched": False}
+    setup = _Folds(problem, folds, fold_model, fold_fit, sigma0, score, progress)
+    predictions, timings, caught = _predict(setup, reference, batched)
     return CrossValidation(
         scheme=scheme,
         n_folds=len(folds),
