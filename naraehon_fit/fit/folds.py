@@ -26,6 +26,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from naraehon_fit.fit.bordered import bordered_layout
 from naraehon_fit.fit.jacobian import residual_function
 from naraehon_fit.fit.options import FitOptions
 from naraehon_fit.fit.problem import FitProblem
@@ -46,7 +47,7 @@ class FoldFits(NamedTuple):
         status: ``successful`` or ``stationary`` for a usable best run, else the solver's message.
         usable: whether the best run converged or is stationary.
         cost: the best run's cost, 1/2 |r|^2, and lowest: the lowest cost of any run of the fold.
-        program_cache: ``hit``, ``stored`` or ``off`` (:func:`~naraehon_fit.startup.programs.call_cached`).
+        program_cache: ``memory``, ``hit``, ``stored`` or ``off`` (:func:`~naraehon_fit.startup.programs.call_cached`).
     """
 
     theta: np.ndarray
@@ -74,7 +75,7 @@ def make_folds_program(problem: FitProblem, fit: FitOptions) -> Callable:
 
     def one(y, w, theta_full):
         starts = jnp.stack([theta_full, start_theta(problem, fit, y)])
-        runs = run_all(solvers, fn, starts, y, w, fit)
+        runs = run_all(solvers, fn, starts, y, w, fit, bordered_layout(problem))
         best, _, stationary, ok = pick_best(runs, problem, fit)
         r = runs.residuals[best]
         return {

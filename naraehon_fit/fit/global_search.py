@@ -23,6 +23,7 @@ point the fit tried, in the search or in the full solve, has a lower cost
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 
@@ -31,7 +32,8 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from naraehon_fit.fit.jacobian import residuals_and_jacobian
+from naraehon_fit.fit.bordered import BorderedLayout, bordered_layout, lstsq
+from naraehon_fit.fit.jacobian import residuals_and_jacobian, residuals_and_pieces
 from naraehon_fit.fit.options import FitOptions
 from naraehon_fit.fit.parametrisation import ETA_B_BOUNDS, scalar_names
 from naraehon_fit.fit.problem import FitProblem
@@ -184,7 +186,54 @@ def _design_theta(problem: FitProblem, fit: FitOptions, y, template, names: list
     return theta
 
 
-def profile_solver(problem: FitProblem, steps: int, profile_steps: int = 0) -> Callable:
+def _marquardt(h_diag, free, lam, dmax):
+    """Marquardt's damping lam * diag(J^T J) (floored by 1e-12 of its largest entry), unit where held."""
+    d = h_diag + 1e-12 * dmax + 1e-300
+    return jnp.where(free, lam * d, 1.0)
+
+
+def _dense_step(problem: FitProblem, profile_steps: int) -> tuple[Callable, Callable]:
+    """(evaluate, delta) of the short solves with a dense Jacobian (n_data, n): any parametrisation."""
+    both = residuals_and_jacobian(problem, dense=True)
+    n_spec = problem.param.slices["log_sigma_s"].stop  # the spectral blocks come first in theta
+
+    def delta(lin, i, lam):
+        r, jac = lin
+        free = (jnp.arange(jac.shape[1]) < n_spec) | (i >= profile_steps)
+        jf = jnp.where(free[None, :], jac, 0.0)
+        h = jf.T @ jf
+        d = jnp.diag(h)
+        damp = _marquardt(d, free, lam, jnp.max(d))  # a held parameter: unit diagonal, no gradient
+        return -jnp.linalg.solve(h + jnp.diag(damp), jf.T @ r)
+
+    return (lambda theta, y, w: both(theta, y, w)), delta
+
+
+def _bordered_step(problem: FitProblem, layout: BorderedLayout, profile_steps: int) -> tuple[Callable, Callable]:
+    """(evaluate, delta) of the short solves through the bordered QR (:func:`~naraehon_fit.fit.bordered.lstsq`):
+    the step of :func:`_dense_step` (the damping as rows sqrt(lam diag(J^T J)) under J), at a cost linear in
+    wavelengths."""
+    both = residuals_and_pieces(problem)
+    n_spec = problem.param.slices["log_sigma_s"].stop
+    spectral_border = jnp.asarray(np.asarray(layout.border) < n_spec)
+    local_index = jnp.asarray(layout.local_index())
+    border_index = jnp.asarray(layout.border, dtype=int)
+
+    def delta(lin, i, lam):
+        r, loc, bord = lin
+        free_b = spectral_border | (i >= profile_steps)
+        bord = jnp.where(free_b, bord, 0.0)
+        d_a = jnp.sum(loc * loc, axis=0)  # diag(J^T J) of the local columns, (n_wl, k)
+        d_c = jnp.sum(bord * bord, axis=(0, 1))
+        dmax = jnp.maximum(jnp.max(d_a), jnp.max(d_c, initial=0.0))
+        damp = jnp.zeros((layout.size,), r.dtype).at[local_index].set(_marquardt(d_a, True, lam, dmax))
+        damp = damp.at[border_index].set(_marquardt(d_c, free_b, lam, dmax))
+        return -lstsq(layout, loc, bord, r, jnp.sqrt(damp))
+
+    return (lambda theta, y, w: both(theta, y, w)), delta
+
+
+def profile_solver(problem: FitProblem, steps: int, profile_steps: int = 0, layout: BorderedLayout | None = None):
     """Short Levenberg--Marquardt solves in a fixed loop (static shapes, for vmap over design points): the first
     ``profile_steps`` iterations move the spectral blocks only, the scalars held fixed (the profile, variable
     projection solved iteratively), the remaining ``steps - profile_steps`` move every parameter. Marquardt's
@@ -194,39 +243,35 @@ def profile_solver(problem: FitProblem, steps: int, profile_steps: int = 0) -> C
     Arguments:
         problem: the prepared problem; steps: the number of iterations; profile_steps: how many of them hold the
             scalars fixed.
+        layout: the Jacobian's bordered structure (:func:`~naraehon_fit.fit.bordered.bordered_layout`): the
+            steps' linear solves then cost O(wavelengths); None: dense.
 
     Returns:
         ``run(theta, y, w) -> (theta, cost)``, cost = 1/2 |r|^2 at the end.
     """
-    both = residuals_and_jacobian(problem, dense=steps > profile_steps)
-    n_spec = problem.param.slices["log_sigma_s"].stop  # the spectral blocks come first in theta
+    evaluate_lin, delta_of = (
+        _dense_step(problem, profile_steps) if layout is None else _bordered_step(problem, layout, profile_steps)
+    )
 
     def evaluate(theta, y, w):
-        r, jac = both(theta, y, w)
-        c = 0.5 * jnp.sum(r * r)
-        return r, jac, jnp.where(jnp.isfinite(c), c, jnp.inf)
+        lin = evaluate_lin(theta, y, w)
+        c = 0.5 * jnp.sum(lin[0] * lin[0])
+        return lin, jnp.where(jnp.isfinite(c), c, jnp.inf)
 
     def step(carry, i, y, w):
         # The residuals and Jacobian travel with the point (one batched JVP per step, at the trial point).
-        theta, r, jac, c, lam = carry
-        n = jac.shape[1]
-        free = (jnp.arange(n) < n_spec) | (i >= profile_steps)
-        jf = jnp.where(free[None, :], jac, 0.0)
-        h = jf.T @ jf
-        d = jnp.diag(h)
-        d = jnp.where(free, d + 1e-12 * jnp.max(d) + 1e-300, 1.0)  # a held parameter: unit diagonal, no gradient
-        delta = -jnp.linalg.solve(h + jnp.diag(jnp.where(free, lam * d, 1.0)), jf.T @ r)
-        delta = jnp.where(jnp.isfinite(delta), delta, 0.0)
-        trial = theta.at[:n].add(delta)
-        rt, jt, ct = evaluate(trial, y, w)
+        theta, lin, c, lam = carry
+        delta = delta_of(lin, i, lam)
+        trial = theta + jnp.where(jnp.isfinite(delta), delta, 0.0)
+        lin_t, ct = evaluate(trial, y, w)
         ok = ct < c
-        new = tuple(jnp.where(ok, a, b) for a, b in ((trial, theta), (rt, r), (jt, jac), (ct, c)))
-        return (*new, jnp.where(ok, lam / 3.0, lam * 5.0)), None
+        pick = functools.partial(jax.tree_util.tree_map, lambda a, b: jnp.where(ok, a, b))
+        return (pick(trial, theta), pick(lin_t, lin), jnp.where(ok, ct, c), jnp.where(ok, lam / 3.0, lam * 5.0)), None
 
     def run(theta, y, w):
         init = (theta, *evaluate(theta, y, w), jnp.asarray(1e-2, theta.dtype))
         out, _ = jax.lax.scan(lambda s, i: step(s, i, y, w), init, jnp.arange(steps))
-        return out[0], out[3]
+        return out[0], out[2]
 
     return run
 
@@ -254,7 +299,8 @@ def global_starts(
     names, lo, hi = design_box(problem)
     template = start_theta(problem, fit, y) if template is None else template
     u = lo + (hi - lo) * halton(gs.points, max(len(names), 1))[:, : len(names)]
-    run = profile_solver(problem, gs.steps, gs.profile_steps)
+    layout = bordered_layout(problem) if fit.linear_solver == "auto" else None
+    run = profile_solver(problem, gs.steps, gs.profile_steps, layout)
 
     def one(ui):
         theta = _design_theta(problem, fit, y, template, names, ui)

@@ -192,6 +192,10 @@ class FitOptions(StrictModel):
             wide-illumination data LM stalls with beta at its bound where Dogleg reaches the exact solution;
             with the earlier per-wavelength gunjo model LM was the better one (103.2 against 109.6; BENCHMARKS.md,
             "fit").
+        linear_solver: how each step's linear least-squares problem is solved. ``auto`` (default): where a spectral
+            block has one value per wavelength (``spectral_basis: grid``), by eliminating the per-wavelength blocks
+            from the normal equations (:mod:`naraehon_fit.fit.bordered`; cost linear in wavelengths), else dense;
+            ``dense``: always optimistix's dense solves (QR for Levenberg--Marquardt, SVD for Dogleg).
         rtol, atol: the solver's relative/absolute tolerances on steps and on the cost.
         max_steps: iteration cap. A run that reaches it has failed, unless it is stationary (below).
         stationary_tol: a run that reaches ``max_steps`` is still accepted (status "stationary") when a
@@ -220,6 +224,7 @@ class FitOptions(StrictModel):
 
     wavelength_nm: WavelengthGrid = WavelengthGrid(start=400.0, stop=700.0, step=10.0)
     solver: Literal["both", "lm", "dogleg"] = "both"
+    linear_solver: Literal["auto", "dense"] = "auto"
     rtol: float = Field(default=1e-8, gt=0)
     atol: float = Field(default=1e-10, gt=0)
     max_steps: int = Field(default=2000, ge=1)

@@ -119,7 +119,7 @@ class SolverReport:
         runs: every (solver, start) run, solver-major; best: the index of the run kept.
         solvers_run: the names of the solvers run; starts: the number of starts.
         jacobian, rho_dt, rtol, atol, max_steps, stationary_tol: the settings (rho_dt: its method).
-        program_cache: ``hit``, ``stored`` or ``off``.
+        program_cache: ``memory``, ``hit``, ``stored`` or ``off``.
         rank: the rank of the Jacobian at the solution under ``rcond``; n_parameters, n_data: its shape.
         global_search: what the global search did (``points``, ``keep``, ``steps``, ``profile_steps``,
             ``best_design_cost``: the lowest cost of its short solves, ``kept``: the design points that started

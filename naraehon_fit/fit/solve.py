@@ -19,6 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
+from naraehon_fit.fit.bordered import BorderedLayout, bordered_layout, compress, pieces_of_dense
 from naraehon_fit.fit.global_search import global_starts, search_enabled
 from naraehon_fit.fit.jacobian import residual_function
 from naraehon_fit.fit.options import FitOptions
@@ -110,6 +111,20 @@ def program_parts(problem: FitProblem, fit: FitOptions) -> list[bytes | str]:
     return parts
 
 
+def _decrease_function(problem: FitProblem, fit: FitOptions) -> Callable:
+    """(jac, r) -> :func:`gauss_newton_decrease`, from the square R of :func:`~naraehon_fit.fit.bordered.compress`
+    where the Jacobian is bordered (the same singular values and projections, an SVD of (n, n) instead of
+    (n_data, n)), else from the dense Jacobian."""
+    layout = bordered_layout(problem) if fit.linear_solver == "auto" else None
+    if layout is None or layout.n_meas < len(layout.local):
+        return functools.partial(gauss_newton_decrease, rcond=fit.rcond)
+
+    def decrease(jac, r):
+        return gauss_newton_decrease(*compress(layout, *pieces_of_dense(layout, jac), r), rcond=fit.rcond)
+
+    return decrease
+
+
 def pick_best(runs: RunOutput, problem: FitProblem, fit: FitOptions):
     """(index of the best run, predicted decreases, stationary flags, success flags) over the flattened runs:
     the lowest cost among the usable runs (successful or stationary), else the lowest cost. Runs whose costs
@@ -117,7 +132,7 @@ def pick_best(runs: RunOutput, problem: FitProblem, fit: FitOptions):
     it is one: along a
     direction the data do not fix (sigma_s' under a wide spot) runs from other starts end at the same cost
     elsewhere, and the choice must not depend on the last digits of their costs."""
-    decrease = jax.vmap(functools.partial(gauss_newton_decrease, rcond=fit.rcond))(runs.jacobian, runs.residuals)
+    decrease = jax.vmap(_decrease_function(problem, fit))(runs.jacobian, runs.residuals)
     ok = runs.status == SUCCESSFUL
     stationary = (
         (runs.status == MAX_STEPS_REACHED)
@@ -133,15 +148,15 @@ def pick_best(runs: RunOutput, problem: FitProblem, fit: FitOptions):
     return best, decrease, stationary, ok
 
 
-def run_all(solvers, fn, starts, y, w, fit: FitOptions) -> RunOutput:
+def run_all(solvers, fn, starts, y, w, fit: FitOptions, layout: BorderedLayout | None = None) -> RunOutput:
     """Every solver from every start, flattened solver-major. Several starts run one after the other
     (``lax.map``: one compiled loop; each run takes only its own steps, where under ``vmap`` every run would
-    step until the slowest had finished)."""
+    step until the slowest had finished). ``layout``: the Jacobian's bordered structure, or None (dense solves)."""
     per_solver = []
     for solver in solvers:
 
         def one(theta0, solver=solver):
-            return solver.run(fn, theta0, (y, w), fit)
+            return solver.run(fn, theta0, (y, w), fit, layout)
 
         if starts.shape[0] == 1:
             per_solver.append(jax.tree_util.tree_map(lambda o: o[None], one(starts[0])))
@@ -181,7 +196,7 @@ def make_solve(problem: FitProblem, fit: FitOptions) -> Callable:
         if search_enabled(problem, fit):
             kept, profile_costs, _ = global_starts(problem, fit, y, w, theta0)
             starts = jnp.concatenate([starts, kept], axis=0)
-        runs = run_all(solvers, fn, starts, y, w, fit)
+        runs = run_all(solvers, fn, starts, y, w, fit, bordered_layout(problem))
         best, decrease, stationary, ok = pick_best(runs, problem, fit)
         theta = runs.theta[best]
         r = runs.residuals[best]
@@ -213,7 +228,7 @@ class SolveOutput(NamedTuple):
     ``decrease`` (predicted Gauss--Newton decrease), ``stationary``, ``succeeded``. For the best run ``best``:
     ``r`` (n_data,), ``jac`` (n_data, n), ``pred`` the model spectra (n_meas, n_wl), ``q`` the flattened physical
     quantities and ``jq`` their Jacobian. ``theta0`` is the data-driven start; ``profile_costs`` the profiled
-    cost of every design point of the global search (empty when it is off); ``program_cache`` is ``hit``,
+    cost of every design point of the global search (empty when it is off); ``program_cache`` is ``memory``, ``hit``,
     ``stored`` or ``off`` (see :func:`naraehon_fit.startup.programs.call_cached`).
     """
 

@@ -20,6 +20,7 @@ from typing import Any, NamedTuple
 import jax.numpy as jnp
 from jaxtyping import Array, Float, Int
 
+from naraehon_fit.fit.bordered import BorderedLayout, make_bordered_solver
 from naraehon_fit.fit.options import FitOptions
 
 __all__ = [
@@ -80,15 +81,28 @@ class RunOutput(NamedTuple):
     jacobian: Float[Array, "n_data n"]
 
 
-def _levenberg_marquardt(fit: FitOptions):
+def _bordered(fit: FitOptions, layout: BorderedLayout | None):
+    """The bordered linear solver where the problem has per-wavelength blocks and ``fit.linear_solver`` allows it,
+    else None."""
+    if layout is None or fit.linear_solver == "dense":
+        return None
+    return make_bordered_solver(layout)
+
+
+def _levenberg_marquardt(fit: FitOptions, layout: BorderedLayout | None = None):
     optx, _ = _optimistix()
-    return optx.LevenbergMarquardt(rtol=fit.rtol, atol=fit.atol)
+    bordered = _bordered(fit, layout)
+    if bordered is None:  # optimistix's default: QR of the damped operator
+        return optx.LevenbergMarquardt(rtol=fit.rtol, atol=fit.atol)
+    return optx.LevenbergMarquardt(rtol=fit.rtol, atol=fit.atol, linear_solver=bordered)
 
 
-def _dogleg(fit: FitOptions):
+def _dogleg(fit: FitOptions, layout: BorderedLayout | None = None):
     optx, lx = _optimistix()
-    # The undamped dogleg sub-problem is rank-deficient where the data do not fix a direction: SVD handles it.
-    return optx.Dogleg(rtol=fit.rtol, atol=fit.atol, linear_solver=lx.SVD())
+    # The undamped dogleg sub-problem is rank-deficient where the data do not fix a direction: SVD handles it, and
+    # so do the bordered solver's pseudo-inverses.
+    bordered = _bordered(fit, layout)
+    return optx.Dogleg(rtol=fit.rtol, atol=fit.atol, linear_solver=lx.SVD() if bordered is None else bordered)
 
 
 def _status_code(result) -> Int[Array, ""]:
@@ -107,27 +121,29 @@ class Solver:
     Attributes:
         key: its value of ``fit.solver``.
         name: the name reported in fit.json (optimistix's class name).
-        build: fit options -> the optimistix solver.
+        build: (fit options, the problem's bordered layout or None) -> the optimistix solver.
     """
 
     key: str
     name: str
-    build: Callable[[FitOptions], Any]
+    build: Callable[[FitOptions, BorderedLayout | None], Any]
 
-    def run(self, fn: Callable, theta0, args, fit: FitOptions) -> RunOutput:
+    def run(self, fn: Callable, theta0, args, fit: FitOptions, layout: BorderedLayout | None = None) -> RunOutput:
         """Solve min 1/2 |fn(theta, args)|^2 from ``theta0`` with forward-mode Jacobians, never raising.
 
         Arguments:
             fn: the residual function (theta, args) -> r.
             theta0: the start, shape (n,); args: the data arguments of ``fn``.
-            fit: the fit options (tolerances, ``max_steps``).
+            fit: the fit options (tolerances, ``max_steps``, ``linear_solver``).
+            layout: the Jacobian's per-wavelength structure (:func:`~naraehon_fit.fit.bordered.bordered_layout`),
+                whose linear solves then cost O(wavelengths); None: dense solves.
 
         Returns:
             The run's end point, status, steps, cost, residuals and Jacobian.
         """
         optx, _ = _optimistix()
         sol = optx.least_squares(
-            fn, self.build(fit), theta0, args=args, options={"jac": "fwd"}, max_steps=fit.max_steps, throw=False
+            fn, self.build(fit, layout), theta0, args=args, options={"jac": "fwd"}, max_steps=fit.max_steps, throw=False
         )
         info = sol.state.f_info
         r = info.residual

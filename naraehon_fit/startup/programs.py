@@ -17,10 +17,15 @@ after it: a file that is truncated, overwritten or cannot be deserialised is rem
 :class:`~naraehon_fit.startup.jax_cache.CacheWarning`, and the program traced and stored again.
 Files are written atomically (temporary file, then rename); beyond ``MAX_PROGRAMS`` files the least recently
 used are removed.
+
+Within one process every program called is also kept, compiled, in memory (``MAX_IN_MEMORY``, least recently used
+dropped), with the cache on or off: without it each call of the fit would trace (cache off) or compile (cache on:
+``jax.jit`` of a deserialised program is a new function) its program again, seconds for a solve of milliseconds.
 """
 
 from __future__ import annotations
 
+import collections
 import functools
 import hashlib
 import importlib.metadata
@@ -39,6 +44,10 @@ _PACKAGE = pathlib.Path(__file__).resolve().parents[1]  # naraehon_fit/
 _DEPENDENCIES = ("jax", "jaxlib", "optimistix", "equinox", "lineax")
 SUBDIR = "naraehon_fit_programs"
 MAX_PROGRAMS = 64  # the most recently used programs kept (each ~0.5 MB for the gunjo fit)
+#: the most recently called programs this process keeps compiled (a second fit of the same structure in a notebook
+#: or a battery then neither traces nor compiles): (cache folder, key) -> the jitted program
+MAX_IN_MEMORY = 32
+_MEMORY: collections.OrderedDict[tuple[str, str], Callable] = collections.OrderedDict()
 _MAGIC = b"naraehon_fit program 1\n"  # then the SHA-256 (32 bytes) of the serialised program, then the program
 
 
@@ -119,31 +128,49 @@ def call_cached(
     *args,
     stats: dict | None = None,
 ):
-    """``make()(*args)``, through the program cache where it is on.
+    """``make()(*args)``, through the in-process memo and the program cache where it is on.
 
     Args:
         make: builds the jitted function (only called when the program has to be traced).
         parts: what identifies the program besides its arguments' shapes: every static choice and every
             constant the function closes over (the caller's responsibility; see the module docstring).
         *args: the arrays to call it with.
-        stats: optional dict; receives ``program_cache`` = ``"hit"``, ``"stored"`` or ``"off"``.
+        stats: optional dict; receives ``program_cache`` = ``"memory"`` (this process has called the program
+            before: neither traced nor compiled again), ``"hit"``, ``"stored"`` or ``"off"``.
 
     Returns:
         The function's outputs.
     """
     where = program_cache_dir()
     info = stats if stats is not None else {}
+    key = program_key(parts, args)
+    memo = (str(where), key)
+    if memo in _MEMORY:
+        _MEMORY.move_to_end(memo)
+        info["program_cache"] = "memory"
+        return _MEMORY[memo](*args)
+    fn, info["program_cache"] = _load_or_build(make, where, key, args)
+    _MEMORY[memo] = fn
+    while len(_MEMORY) > MAX_IN_MEMORY:
+        _MEMORY.popitem(last=False)
+    return fn(*args)
+
+
+def clear_memory() -> None:
+    """Forget the programs this process has called (the next call of each loads or traces it again)."""
+    _MEMORY.clear()
+
+
+def _load_or_build(make: Callable[[], Any], where: pathlib.Path | None, key: str, args) -> tuple[Callable, str]:
+    """(the jitted program, how it was got: ``hit``, ``stored``, ``off`` or ``not stored (...)``)."""
     if where is None:
-        info["program_cache"] = "off"
-        return make()(*args)
-    path = where / f"{program_key(parts, args)}.jaxexport"
+        return make(), "off"
+    path = where / f"{key}.jaxexport"
     if path.exists():
         try:
             exported = export.deserialize(bytearray(_unpack(path.read_bytes())))
-            out = jax.jit(exported.call)(*args)
-            info["program_cache"] = "hit"
             _touch(path)
-            return out
+            return jax.jit(exported.call), "hit"
         except FileNotFoundError:  # removed meanwhile by another process's prune
             pass
         except Exception as e:  # noqa: BLE001 - a truncated or incompatible file: trace again and replace it
@@ -154,8 +181,8 @@ def call_cached(
     exported = export.export(make(), disabled_checks=[export.DisabledSafetyCheck.custom_call("ALL")])(*args)
     try:
         write_bytes_atomic(path, _pack(bytes(exported.serialize())))
-        info["program_cache"] = "stored"
         _prune(where)
+        status = "stored"
     except (OSError, ImportError) as e:  # pragma: no cover - a read-only cache must not stop a fit
-        info["program_cache"] = f"not stored ({type(e).__name__}: {e})"
-    return jax.jit(exported.call)(*args)
+        status = f"not stored ({type(e).__name__}: {e})"
+    return jax.jit(exported.call), status

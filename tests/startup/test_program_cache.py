@@ -35,6 +35,7 @@ def _same(a, b):
 
 
 def test_cached_program_reproduces_a_fresh_trace(series, tmp_path, monkeypatch):
+    _program_cache.clear_memory()
     monkeypatch.setattr(_program_cache, "program_cache_dir", lambda: None)
     fresh = fit_pigment(series, MODEL, FIT)
     assert fresh.solver["program_cache"] == "off"
@@ -42,20 +43,24 @@ def test_cached_program_reproduces_a_fresh_trace(series, tmp_path, monkeypatch):
     stored = fit_pigment(series, MODEL, FIT)
     assert stored.solver["program_cache"] == "stored"
     assert len(list(tmp_path.glob("*.jaxexport"))) == 1
+    _program_cache.clear_memory()  # as a new process: the program read back from its file
     hit = fit_pigment(series, MODEL, FIT)
     assert hit.solver["program_cache"] == "hit"
     _same(fresh, stored)
     _same(fresh, hit)
 
-    # New data of the same structure: the same program, and the numbers of a fresh fit of those data.
+    # New data of the same structure: the same program (kept in memory now), and the numbers of a fresh fit of
+    # those data.
     other = [dataclasses.replace(m, values=m.values * 0.97) for m in series]
     hit2 = fit_pigment(other, MODEL, FIT)
-    assert hit2.solver["program_cache"] == "hit"
+    assert hit2.solver["program_cache"] == "memory"
+    _program_cache.clear_memory()
     monkeypatch.setattr(_program_cache, "program_cache_dir", lambda: None)
     _same(fit_pigment(other, MODEL, FIT), hit2)
     assert abs(hit2.cost - hit.cost) > 1e-6  # the data did change the fit
 
     # A broken file is not trusted: it is traced again and replaced.
+    _program_cache.clear_memory()
     monkeypatch.setattr(_program_cache, "program_cache_dir", lambda: tmp_path)
     (path,) = tmp_path.glob("*.jaxexport")
     path.write_bytes(b"not a program")
