@@ -4,10 +4,11 @@ Each case is one ``fit-pigment --no-posterior`` process on a copy of ``configs/g
 spectral basis are changed (31 wavelengths with the shipped B-spline basis; 31, 101 and 401 wavelengths with one
 alpha' per wavelength, ``spectral_basis: grid``, the issue's case), with the default linear solves (``auto``: the
 bordered block elimination of :mod:`naraehon_fit.fit.bordered` where the problem has per-wavelength blocks) and,
-side by side, with ``fit.linear_solver: dense`` (optimistix's QR and SVD). The process runs twice with the
-compilation cache of the first (the second is the warm run); reported per case: the peak resident set size of the
-cold and of the warm process (``ru_maxrss`` of that child, from ``wait4``, MiB), fit.json's ``timings.solve_s`` of
-the warm run, and the exponent of solve time in wavelengths between consecutive grid cases. Targets: peak RSS <= 1.5 GB; solve time
+side by side, with ``fit.linear_solver: dense`` (optimistix's QR and SVD). Each case runs once
+cold (a fresh compilation cache) and ``--repeats`` times warm on that cache; reported per case: the peak resident
+set size of the cold and of the warm processes (``ru_maxrss`` of each child, from ``wait4``, MiB), the median (and
+range) of fit.json's ``timings.solve_s`` over the warm runs, the solver steps of all runs and the time per step,
+and the exponent of solve time in wavelengths between consecutive grid cases. Targets: peak RSS <= 1.5 GB; solve time
 growing as wavelengths^1.15 or less from 31 to 401; the 401-wavelength solve warm <= 4 s.
 
     python -m benchmarks.memory [--cases bspline-31,grid-31,grid-101,grid-401,grid-31-dense,grid-101-dense]
@@ -22,6 +23,7 @@ import math
 import os
 import pathlib
 import platform
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -75,38 +77,61 @@ def _run(config: pathlib.Path, out: pathlib.Path, cache: pathlib.Path) -> tuple[
     return wall, usage.ru_maxrss / 1024.0, doc.get("timings", {})
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
-    ap.add_argument("--cases", default=",".join(DEFAULT_CASES), help=f"comma-separated, of {', '.join(CASES)}")
-    args = ap.parse_args(argv)
-    names = args.cases.split(",")
-    load0 = os.getloadavg()
-    rows = []
-    with tempfile.TemporaryDirectory(prefix="nf_memory_") as tmp_s:
-        tmp = pathlib.Path(tmp_s)
-        for name in names:
-            basis, step, linear_solver = CASES[name]
-            cfg = _config(tmp, basis, step, linear_solver)
-            cache = tmp / f"cache-{name}"
-            cold = _run(cfg, tmp / f"out-{name}-cold", cache)
-            warm = _run(cfg, tmp / f"out-{name}-warm", cache)
-            n_wl = len(range(round(300 / step) + 1))
-            rows.append((name, n_wl, cold, warm))
+def _case(tmp: pathlib.Path, name: str, repeats: int) -> dict:
+    """One case: a cold run, then ``repeats`` warm runs on its compilation cache."""
+    basis, step, linear_solver = CASES[name]
+    cfg = _config(tmp, basis, step, linear_solver)
+    cache = tmp / f"cache-{name}"
+    cold = _run(cfg, tmp / f"out-{name}-cold", cache)
+    warm = [_run(cfg, tmp / f"out-{name}-warm{i}", cache) for i in range(repeats)]
+    doc = json.loads((tmp / f"out-{name}-warm0" / "fit.json").read_text(encoding="utf-8"))
+    steps = sum(run["steps"] for run in doc["solver"]["per_start"])
+    solve = [w[2].get("solve_s", float("nan")) for w in warm]
+    return {
+        "name": name,
+        "n_wl": len(range(round(300 / step) + 1)),
+        "cold": cold,
+        "warm_wall": statistics.median(w[0] for w in warm),
+        "solve": statistics.median(solve),
+        "solve_range": (min(solve), max(solve)),
+        "steps": steps,
+        "rss": (cold[1], max(w[1] for w in warm)),
+    }
+
+
+def _report(rows: list[dict], load0) -> None:
     print(
         f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} logical cores; load average "
         f"before {load0[0]:.2f}, after {os.getloadavg()[0]:.2f}"
     )
-    print("| case | wavelengths | cold wall s | warm wall s | warm solve s | peak RSS MiB (cold, warm) |")
-    print("|---|---|---|---|---|---|")
-    for name, n_wl, cold, warm in rows:
-        solve = warm[2].get("solve_s", float("nan"))
-        print(f"| {name} | {n_wl} | {cold[0]:.1f} | {warm[0]:.1f} | {solve:.2f} | {cold[1]:.0f}, {warm[1]:.0f} |")
+    print(
+        "| case | wavelengths | cold wall s | warm wall s (median) | warm solve s (median, min-max) | solver steps "
+        "| ms per step | peak RSS MiB (cold, warm) |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
+    for c in rows:
+        lo, hi = c["solve_range"]
+        per_step = 1e3 * c["solve"] / max(c["steps"], 1)
+        print(
+            f"| {c['name']} | {c['n_wl']} | {c['cold'][0]:.1f} | {c['warm_wall']:.1f} | {c['solve']:.2f} "
+            f"({lo:.2f}-{hi:.2f}) | {c['steps']} | {per_step:.1f} | {c['rss'][0]:.0f}, {c['rss'][1]:.0f} |"
+        )
     for suffix in ("", "-dense"):
-        grid = [(n, w[2].get("solve_s")) for name, n, _, w in rows if name == f"grid-{n}{suffix}"]
+        grid = [(c["n_wl"], c["solve"]) for c in rows if c["name"] == f"grid-{c['n_wl']}{suffix}"]
         for (n1, t1), (n2, t2) in itertools.pairwise(grid):
-            if t1 and t2:
-                exponent = math.log(t2 / t1) / math.log(n2 / n1)
-                print(f"solve time exponent{suffix or ' (auto)'} {n1} -> {n2} wavelengths: {exponent:.2f}")
+            exponent = math.log(t2 / t1) / math.log(n2 / n1)
+            print(f"solve time exponent{suffix or ' (auto)'} {n1} -> {n2} wavelengths: {exponent:.2f}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
+    ap.add_argument("--cases", default=",".join(DEFAULT_CASES), help=f"comma-separated, of {', '.join(CASES)}")
+    ap.add_argument("--repeats", type=int, default=3, help="warm runs per case (their median is reported)")
+    args = ap.parse_args(argv)
+    load0 = os.getloadavg()
+    with tempfile.TemporaryDirectory(prefix="nf_memory_") as tmp_s:
+        rows = [_case(pathlib.Path(tmp_s), name, args.repeats) for name in args.cases.split(",")]
+    _report(rows, load0)
     return 0
 
 

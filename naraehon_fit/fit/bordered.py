@@ -146,12 +146,11 @@ def _cut(loc, bord, rcond: float | None):
     larger dimension, as lineax's SVD) times the largest column norm of J."""
     n_meas, n_wl, k = loc.shape
     p = bord.shape[-1]
-    if rcond is None:
-        rcond = float(jnp.finfo(loc.dtype).eps) * max(n_meas * n_wl, n_wl * k + p)
-    norms = [jnp.sqrt(jnp.max(jnp.sum(loc * loc, axis=0)))]
+    rc = float(jnp.finfo(loc.dtype).eps) * max(n_meas * n_wl, n_wl * k + p) if rcond is None else rcond
+    largest = jnp.sqrt(jnp.max(jnp.sum(loc * loc, axis=0)))
     if p:
-        norms.append(jnp.sqrt(jnp.max(jnp.sum(bord * bord, axis=(0, 1)))))
-    return rcond * functools.reduce(jnp.maximum, norms)
+        largest = jnp.maximum(largest, jnp.sqrt(jnp.max(jnp.sum(bord * bord, axis=(0, 1)))))
+    return rc * largest
 
 
 def factor(loc, bord, r, damping=None, rcond: float | None = None) -> Factor:
@@ -170,15 +169,17 @@ def factor(loc, bord, r, damping=None, rcond: float | None = None) -> Factor:
     dead = jnp.sqrt(jnp.sum(lo * lo, axis=1)) <= _cut(loc, bord, rcond)  # (n_wl, k): a vanishing local column
     lo = jnp.where(dead[:, None, :], 0.0, lo)
     rest = jnp.concatenate([jnp.moveaxis(bord, 0, 1), jnp.reshape(r, (n_meas, n_wl)).T[:, :, None]], axis=2)
-    (d_loc, d_bord), (v_loc, v_bord) = damping or ((jnp.zeros((n_wl, k), dt), None), (jnp.zeros((n_wl, k), dt), None))
+    d_loc = v_loc = jnp.zeros((n_wl, k), dt)
+    bord_rows = []  # the border's damping rows [diag(D_bord) | v_bord]
+    if damping is not None:
+        (d_loc, d_bord), (v_loc, v_bord) = damping
+        bord_rows.append(jnp.concatenate([jnp.diag(d_bord), v_bord[:, None]], axis=1))
     # k more rows per wavelength: the local damping, or a unit row for a dead column (its step is then 0)
     lo = jnp.concatenate([lo, jax.vmap(jnp.diag)(jnp.where(dead, 1.0, d_loc))], axis=1)
     extra = jnp.concatenate([jnp.zeros((n_wl, k, p), dt), jnp.where(dead, 0.0, v_loc)[:, :, None]], axis=2)
     rest = jnp.concatenate([rest, extra], axis=1)
     r_l, rot = _householder(lo, rest)  # R_l and Q_l^T [B_l | r_l], (n_wl, n_meas + k, p + 1)
-    reduced = [jnp.reshape(rot[:, k:], (-1, p + 1)), jnp.zeros((p + 1, p + 1), dt)]  # zero rows: at least p + 1
-    if d_bord is not None:
-        reduced.append(jnp.concatenate([jnp.diag(d_bord), v_bord[:, None]], axis=1))
+    reduced = [jnp.reshape(rot[:, k:], (-1, p + 1)), jnp.zeros((p + 1, p + 1), dt), *bord_rows]  # >= p + 1 rows
     r_b = jnp.linalg.qr(jnp.concatenate(reduced), mode="r")
     return Factor(r_l[:, :k], rot[:, :k, :p], rot[:, :k, p], r_b[:p, :p], r_b[:p, p])
 
@@ -228,13 +229,12 @@ def back_substitute(f: Factor, rcond: float | None = None) -> tuple[Array, Array
     (back substitution), singular values and pivots cut at ``rcond`` (default as :func:`_cut`) times the largest
     diagonal entry of the triangles."""
     n_wl, k, p = f.t.shape
-    if rcond is None:
-        rcond = float(jnp.finfo(f.t.dtype).eps) * max(n_wl * k + p, 1)
+    rc = float(jnp.finfo(f.t.dtype).eps) * max(n_wl * k + p, 1) if rcond is None else rcond
     scale = jnp.max(jnp.abs(jnp.diagonal(f.r_loc, axis1=1, axis2=2)))
     if p:
         scale = jnp.maximum(scale, jnp.max(jnp.abs(jnp.diag(f.r_bord))))
-    x_b = _pinv(f.r_bord, rcond * scale) @ f.c_bord if p else f.c_bord
-    x_l = _triangular_solve(f.r_loc, f.c_loc - jnp.einsum("lip,p->li", f.t, x_b), rcond * scale)
+    x_b = _pinv(f.r_bord, rc * scale) @ f.c_bord if p else f.c_bord
+    x_l = _triangular_solve(f.r_loc, f.c_loc - jnp.einsum("lip,p->li", f.t, x_b), rc * scale)
     return x_l, x_b
 
 

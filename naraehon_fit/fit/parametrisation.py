@@ -34,6 +34,7 @@ __all__ = [
     "DESCRIPTIONS",
     "ETA_B_BOUNDS",
     "NEUTRAL_EXPONENTS",
+    "RELEASE_LIMIT",
     "UNITS",
     "Parametrisation",
     "scalar_names",
@@ -45,6 +46,8 @@ ETA_B_BOUNDS = (0.0, 0.1)
 # 0.87x its upper bound in a (1e-2, 1e4) mm^-1 range, eta within 0.02 of a bound of (1, 3)). There the data push
 # it against the bound, and the Jacobian's column, damped by the sigmoid's slope, says nothing of its 1 sigma.
 AT_BOUND_TOL = 1e-2
+#: the unconstrained coordinate u at which a sigmoid is AT_BOUND_TOL from its bound, log((1 - tol) / tol)
+RELEASE_LIMIT = float(np.log((1.0 - AT_BOUND_TOL) / AT_BOUND_TOL))
 # The value of each grain-law exponent (a field of PigmentParameters) under a law that does not fit it.
 NEUTRAL_EXPONENTS = {"k": 1.0, "gamma": 0.0}
 
@@ -285,6 +288,34 @@ class Parametrisation:
         if self.n_scales:
             out["scale"] = flag(theta[self.slices["scale"]])
         return out
+
+    def _bounded_index(self) -> list[int]:
+        """The entries of theta behind a bounded sigmoid: the log sigma_s' block, the scalars, the scales."""
+        return [i for block, sl in self.slices.items() if block != "logit_albedo" for i in range(sl.start, sl.stop)]
+
+    def pressed(self, theta) -> np.ndarray:
+        """-1 / +1 for each entry of theta whose bounded sigmoid sits within ``AT_BOUND_TOL`` of its lower / upper
+        bound, 0 elsewhere (alpha' is never flagged), shape (n,)."""
+        u = np.asarray(theta, dtype=np.float64)
+        out = np.zeros(u.shape, dtype=int)
+        idx = np.asarray(self._bounded_index(), dtype=int)
+        out[idx] = np.where(u[idx] < -RELEASE_LIMIT, -1, np.where(u[idx] > RELEASE_LIMIT, 1, 0))
+        return out
+
+    def released(self, theta):
+        """theta with every bounded entry pulled back to the edge of the at-bound region, |u| <= RELEASE_LIMIT
+        (traced).
+
+        Where a parameter is pressed against its bound its sigmoid's slope underflows, and so does its column of
+        the Jacobian: nothing computed there can say what the bound does to the other values. At the released
+        point the column is the parameter's effect on the model near the bound
+        (:func:`naraehon_fit.fit.uncertainty.bound_shift`).
+        """
+        idx = self._bounded_index()
+        if not idx:
+            return theta
+        at = jnp.asarray(idx, dtype=int)
+        return theta.at[at].set(jnp.clip(theta[at], -RELEASE_LIMIT, RELEASE_LIMIT))
 
     def fixed_quantities(self) -> dict[str, float]:
         """The quantities held fixed: by the options' ``fixed`` and by the grain law itself (e.g. paper's k)."""

@@ -227,8 +227,9 @@ def _result(
     """The fit's result from a usable solve: covariance, quantities with 1 sigma, BIC, the solver's report."""
     t2 = time.perf_counter()
     theta = out.thetas[out.best]
-    cov = covariance(problem, out.r, out.jac, out.jq, fit.rcond)
-    quantities = quantities_with_sigma(problem, theta, out.q, cov)
+    cov = covariance(problem, out.r, out.jac_factor, out.jq, fit.rcond)
+    released = (out.jac_released, out.r_released, out.jq_released)
+    quantities = quantities_with_sigma(problem, theta, out.q, cov, released, fit.rcond)
     scales = quantities["scale"].value if "scale" in quantities else np.ones(0)
     cost = float(out.costs[out.best])
     bic = _bic(problem, cost)

@@ -111,18 +111,46 @@ def program_parts(problem: FitProblem, fit: FitOptions) -> list[bytes | str]:
     return parts
 
 
+def _compressible(problem: FitProblem, fit: FitOptions) -> BorderedLayout | None:
+    """The bordered layout where the fit uses it and :func:`compress` applies (a spectrum per local value at least)."""
+    layout = bordered_layout(problem) if fit.linear_solver == "auto" else None
+    return None if layout is None or layout.n_meas < len(layout.local) else layout
+
+
 def _decrease_function(problem: FitProblem, fit: FitOptions) -> Callable:
     """(jac, r) -> :func:`gauss_newton_decrease`, from the square R of :func:`~naraehon_fit.fit.bordered.compress`
     where the Jacobian is bordered (the same singular values and projections, an SVD of (n, n) instead of
     (n_data, n)), else from the dense Jacobian."""
-    layout = bordered_layout(problem) if fit.linear_solver == "auto" else None
-    if layout is None or layout.n_meas < len(layout.local):
+    layout = _compressible(problem, fit)
+    if layout is None:
         return functools.partial(gauss_newton_decrease, rcond=fit.rcond)
 
     def decrease(jac, r):
         return gauss_newton_decrease(*compress(layout, *pieces_of_dense(layout, jac), r), rcond=fit.rcond)
 
     return decrease
+
+
+def _square_factor(problem: FitProblem, fit: FitOptions, jac, r):
+    """The Jacobian, or where it is bordered the square R of its bordered QR (:func:`compress`): either has the
+    Jacobian's singular values and right singular vectors, all the covariance needs."""
+    layout = _compressible(problem, fit)
+    if layout is None:
+        return jac
+    return compress(layout, *pieces_of_dense(layout, jac), r)[0]
+
+
+def _released(problem: FitProblem, fit: FitOptions, jacobian, flat_q, theta, y, w) -> dict:
+    """At the released point (:meth:`~naraehon_fit.fit.parametrisation.Parametrisation.released`): the Jacobian and
+    residuals (or, where bordered, the square factor R and c = Q^T r of :func:`compress`) and the quantities'
+    Jacobian, from which :func:`naraehon_fit.fit.uncertainty.bound_shift` says what a bound does to the values."""
+    at = problem.param.released(theta)
+    jac = jacobian(at, y, w)
+    r = problem.residuals(at, y, w)
+    layout = _compressible(problem, fit)
+    if layout is not None:
+        jac, r = compress(layout, *pieces_of_dense(layout, jac), r)
+    return {"jac_released": jac, "r_released": r, "jq_released": jax.jacfwd(flat_q)(at)}
 
 
 def pick_best(runs: RunOutput, problem: FitProblem, fit: FitOptions):
@@ -168,13 +196,13 @@ def run_all(solvers, fn, starts, y, w, fit: FitOptions, layout: BorderedLayout |
 def make_solve(problem: FitProblem, fit: FitOptions) -> Callable:
     """One jitted program: (y, weight, start offsets, extra starts) -> a dict of arrays: per run (solver-major
     over starts) theta, status code, steps, cost, predicted decrease, stationary and success flags; for the best
-    run: its index, residuals, Jacobian, model spectra and the physical quantities with their Jacobian; the
+    run: its index, residuals, Jacobian (or its square factor), model spectra and the physical quantities with their Jacobian; the
     data-driven start; and, with the global search on, every design point's profiled cost.
 
     The starts, in order: the data-driven start plus each offset, the extra starts (thetas, (n_extra, n)), and
     the ``fit.global_search.keep`` best profiled design points (:func:`global_starts`)."""
     solvers = selected_solvers(fit)
-    residuals, _, _ = residual_function(problem)
+    residuals, _, dense_jacobian = residual_function(problem)
     # A jit inside the program: optimistix traces the residuals (and their JVPs, batched for the Jacobian) many
     # times over for each solver; through a jitted function every retrace after the first reuses its jaxpr
     # (BENCHMARKS.md "fit").
@@ -208,12 +236,13 @@ def make_solve(problem: FitProblem, fit: FitOptions) -> Callable:
             "costs": runs.cost,
             "best": best,
             "r": r,
-            "jac": runs.jacobian[best],
+            "jac_factor": _square_factor(problem, fit, runs.jacobian[best], r),
             "decrease": decrease,
             "stationary": stationary,
             "succeeded": ok,
             "q": flat_q(theta),
             "jq": jax.jacfwd(flat_q)(theta),
+            **_released(problem, fit, dense_jacobian, flat_q, theta, y, w),
             "pred": y + jnp.reshape(r, y.shape) / w,
             "profile_costs": profile_costs,
         }
@@ -226,8 +255,10 @@ class SolveOutput(NamedTuple):
 
     Per run (solver-major over starts): ``thetas`` (n_runs, n), ``codes`` (status codes), ``steps``, ``costs``,
     ``decrease`` (predicted Gauss--Newton decrease), ``stationary``, ``succeeded``. For the best run ``best``:
-    ``r`` (n_data,), ``jac`` (n_data, n), ``pred`` the model spectra (n_meas, n_wl), ``q`` the flattened physical
-    quantities and ``jq`` their Jacobian. ``theta0`` is the data-driven start; ``profile_costs`` the profiled
+    ``r`` (n_data,), ``jac_factor`` (the Jacobian (n_data, n), or where it is bordered the square R (n, n) of its
+    bordered QR: the same singular values and right singular vectors), ``pred`` the model spectra (n_meas, n_wl), ``q`` the flattened physical
+    quantities and ``jq`` their Jacobian; ``jac_released``, ``r_released`` and ``jq_released`` the Jacobian (or its factor),
+    the residuals (or their rotation) and the quantities' Jacobian at the released point (:func:`_released`). ``theta0`` is the data-driven start; ``profile_costs`` the profiled
     cost of every design point of the global search (empty when it is off); ``program_cache`` is ``memory``, ``hit``,
     ``stored`` or ``off`` (see :func:`naraehon_fit.startup.programs.call_cached`).
     """
@@ -239,7 +270,10 @@ class SolveOutput(NamedTuple):
     costs: np.ndarray
     best: int
     r: np.ndarray
-    jac: np.ndarray
+    jac_factor: np.ndarray
+    jac_released: np.ndarray
+    r_released: np.ndarray
+    jq_released: np.ndarray
     decrease: np.ndarray
     stationary: np.ndarray
     succeeded: np.ndarray

@@ -61,18 +61,26 @@ class Covariance:
     cov_q: np.ndarray
 
 
-def covariance(problem: FitProblem, r: np.ndarray, jac: np.ndarray, jq: np.ndarray, rcond: float) -> Covariance:
+def covariance(
+    problem: FitProblem,
+    r: np.ndarray,
+    jac: np.ndarray,
+    jq: np.ndarray,
+    rcond: float,
+) -> Covariance:
     """Covariance by SVD pseudo-inverse; propagation to the physical quantities; flags.
 
     Arguments:
         problem: the prepared problem; r: the residuals at the solution, (n_data,).
-        jac: their Jacobian, (n_data, n); jq: the Jacobian of the flattened quantities, (n_q, n).
+        jac: their Jacobian, (n_data, n), or any matrix with its singular values and right singular vectors (the
+            square factor of :func:`naraehon_fit.fit.bordered.compress`); jq: the Jacobian of the flattened
+            quantities, (n_q, n).
         rcond: the relative singular-value cut-off.
 
     Returns:
         The covariance summary.
     """
-    n, _ = jac.shape
+    n = problem.n_data
     _, s, vt = np.linalg.svd(jac, full_matrices=False)
     smax = s[0] if s.size else 0.0
     keep = s > rcond * smax
@@ -96,6 +104,34 @@ def covariance(problem: FitProblem, r: np.ndarray, jac: np.ndarray, jq: np.ndarr
     determined = rel_load < NULL_LOADING_TOL
     sigma_q = np.where(determined, np.sqrt(np.maximum(var_q, 0.0)), np.nan)
     return Covariance(cov, s, vnull, rank, s2, sigma_q, determined, cov_q)
+
+
+def bound_shift(jac: np.ndarray, r: np.ndarray, jq: np.ndarray, held: np.ndarray, rcond: float) -> np.ndarray:
+    """How far each quantity would move if the bounds were lifted: the linearised shift jq dtheta of the
+    Gauss--Newton step dtheta that minimises |r + J dtheta| with the ``held`` entries of theta fixed.
+
+    Taken at the released point (:meth:`~naraehon_fit.fit.parametrisation.Parametrisation.released`), where the
+    columns of parameters pressed against a bound have not underflowed: the step moves those parameters on beyond
+    their bound, towards where the data put them, and every value coupled to them with them. A value whose shift
+    exceeds its 1 sigma is placed by the bound, not by the data (its 1 sigma is conditional on the bound); one that
+    does not move is not. The step is the minimum-norm least-squares solution with J's columns scaled to unit norm
+    (a column small only because of its parameter's scale is not cut; directions the columns' combinations leave
+    undetermined, below ``rcond``, are).
+
+    Arguments:
+        jac, r: the Jacobian and residuals at the released point, or any (R, c) with the same least-squares problem
+            (:func:`naraehon_fit.fit.bordered.compress`); jq: the quantities' Jacobian there, (n_q, n).
+        held: (n,) entries of theta the step keeps (those at a bound that is a limit of the model, not of the data).
+        rcond: the relative singular-value cut-off.
+
+    Returns:
+        The shift of every flattened quantity, (n_q,).
+    """
+    j = np.where(np.asarray(held, dtype=bool)[None, :], 0.0, jac)
+    norms = np.linalg.norm(j, axis=0)
+    d = np.where(norms > 0, 1.0 / np.where(norms > 0, norms, 1.0), 0.0)
+    step, *_ = np.linalg.lstsq(j * d[None, :], -np.asarray(r), rcond=rcond)
+    return jq @ (step * d)
 
 
 def bound_coupled(cov_q: np.ndarray, at_bound: np.ndarray) -> np.ndarray:
@@ -130,8 +166,28 @@ def _coupling_source(name: str, bounds_hit: dict[str, np.ndarray]) -> np.ndarray
     return np.asarray(bounds_hit[name]) != 0
 
 
+def _shifted_by_bounds(problem: FitProblem, theta: np.ndarray, cov: Covariance, released, rcond: float) -> np.ndarray:
+    """(n_q,) which flattened quantities a bound moves by more than their 1 sigma (:func:`bound_shift`); the upper
+    bound of sigma_s' is held, as in :func:`_coupling_source`. All False without ``released`` or with nothing at a
+    bound."""
+    pressed = problem.param.pressed(theta)
+    sl = problem.param.slices["log_sigma_s"]
+    held = np.zeros(pressed.shape, dtype=bool)
+    held[sl] = pressed[sl] == 1
+    if released is None or not np.any((pressed != 0) & ~held):
+        return np.zeros(cov.sigma_q.shape, dtype=bool)
+    shift = bound_shift(*released, held, rcond)
+    with np.errstate(invalid="ignore"):
+        return np.isfinite(cov.sigma_q) & (np.abs(shift) > cov.sigma_q)
+
+
 def quantities_with_sigma(
-    problem: FitProblem, theta: np.ndarray, q: np.ndarray, cov: Covariance
+    problem: FitProblem,
+    theta: np.ndarray,
+    q: np.ndarray,
+    cov: Covariance,
+    released: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+    rcond: float = 1e-8,
 ) -> dict[str, Quantity]:
     """The reported quantities: the flattened values ``q`` at ``theta`` cut into named arrays (the order of
     :meth:`Parametrisation.quantities` as a pytree), with their 1 sigma and bound flags, and the fixed ones.
@@ -139,6 +195,8 @@ def quantities_with_sigma(
     Arguments:
         problem: the prepared problem; theta: the solution, (n,).
         q: the flattened quantities at theta; cov: their covariance summary.
+        released: (jac, r, jq) at the released point, for :func:`bound_shift`; None: only the correlation rule.
+        rcond: the relative singular-value cut-off of :func:`bound_shift`.
 
     Returns:
         Name -> quantity.
@@ -155,13 +213,16 @@ def quantities_with_sigma(
         if name in bounds_hit:
             flat_hit[slices[name]] = np.broadcast_to(_coupling_source(name, bounds_hit), sds.shape).ravel()
     coupled = bound_coupled(cov.cov_q, flat_hit)
+    shifted = _shifted_by_bounds(problem, theta, cov, released, rcond)
     quantities: dict[str, Quantity] = {}
     for name, sds in shapes.items():
         sl = slices[name]
         hit = bounds_hit.get(name)
         if hit is not None:
             hit = np.broadcast_to(hit, sds.shape).copy()
-        det = (cov.determined[sl] & ~coupled[sl]).reshape(sds.shape)
+        # a spectrum the bound moves beyond its 1 sigma anywhere is conditional on the bound everywhere (where the
+        # linearised shift changes sign, it says nothing of the curve's independence of the bound)
+        det = (cov.determined[sl] & ~coupled[sl] & ~np.any(shifted[sl])).reshape(sds.shape)
         sig = np.where(det, cov.sigma_q[sl].reshape(sds.shape), np.nan)
         quantities[name] = Quantity(name, q[sl].reshape(sds.shape), sig, det, UNITS.get(name, "1"), at_bound=hit)
     for name, value in param.fixed_quantities().items():

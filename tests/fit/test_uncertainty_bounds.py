@@ -13,7 +13,9 @@ import numpy as np
 import pytest
 
 from naraehon_fit.fit import FitOptions, ModelOptions, fit_pigment
-from naraehon_fit.fit.uncertainty import BOUND_COUPLING_TOL, bound_coupled
+from naraehon_fit.fit.parametrisation import RELEASE_LIMIT
+from naraehon_fit.fit.problem import prepare
+from naraehon_fit.fit.uncertainty import BOUND_COUPLING_TOL, bound_coupled, bound_shift
 from naraehon_fit.physics.geometry import Geometry
 from naraehon_fit.physics.pigment import PigmentParameters, predict_spectrum
 from naraehon_fit.spectra.measurement import Measurement, Provenance
@@ -26,6 +28,49 @@ TRUE_ETA = 2.2
 
 def _cov(sd: np.ndarray, corr: np.ndarray) -> np.ndarray:
     return corr * np.outer(sd, sd)
+
+
+def test_bound_shift_is_the_unconstrained_minimum_of_a_linear_model():
+    """A linear model r = J theta - y with theta_2 held at a wrong value and the rest at their best given it: the
+    shift is the way to the unconstrained least-squares minimum (NumPy's lstsq), exactly; with theta_2 held it is 0;
+    a column scaled by 1e-9 (a sigmoid near its bound) changes neither."""
+    rng = np.random.default_rng(0)
+    jac = rng.normal(size=(30, 3))
+    jac[:, 2] += 0.8 * jac[:, 0]  # theta_2 correlated with theta_0
+    y = rng.normal(size=30)
+    best = np.linalg.lstsq(jac, y, rcond=None)[0]
+    pinned = best[2] + 2.0
+    rest = np.linalg.lstsq(jac[:, :2], y - jac[:, 2] * pinned, rcond=None)[0]
+    theta = np.array([*rest, pinned])
+    r = jac @ theta - y
+    jq = np.eye(3)
+    np.testing.assert_allclose(bound_shift(jac, r, jq, np.zeros(3, bool), 1e-12), best - theta, atol=1e-12)
+    np.testing.assert_allclose(bound_shift(jac, r, jq, np.array([False, False, True]), 1e-12), 0.0, atol=1e-12)
+    scaled = jac * np.array([1.0, 1.0, 1e-9])
+    shift = bound_shift(scaled, r, np.diag([1.0, 1.0, 1e-9]), np.zeros(3, bool), 1e-8)
+    np.testing.assert_allclose(shift, (best - theta) * np.array([1.0, 1.0, 1.0]), atol=1e-9)
+
+
+def test_released_point_is_the_edge_of_the_bound():
+    """Entries pressed against a bound are pulled back to |u| = RELEASE_LIMIT (the at-bound tolerance), alpha' and
+    the entries inside are unchanged."""
+    ms, _ = _series(0.003, seed=1)
+
+    problem = prepare(
+        ms,
+        ModelOptions(grain_law="scattering", d_ref_um=20.0),
+        FitOptions(wavelength_nm={"start": 400.0, "stop": 700.0, "step": 100.0}),
+    )
+    theta = np.linspace(-30.0, 30.0, problem.param.size)
+    pressed = problem.param.pressed(theta)
+    out = np.asarray(problem.param.released(jnp.asarray(theta)))
+    alpha = problem.param.slices["logit_albedo"]
+    np.testing.assert_array_equal(out[alpha], theta[alpha])
+    rest = np.ones(theta.size, bool)
+    rest[alpha] = False
+    np.testing.assert_allclose(out[rest & (pressed != 0)], np.sign(theta[rest & (pressed != 0)]) * RELEASE_LIMIT)
+    np.testing.assert_array_equal(out[rest & (pressed == 0)], theta[rest & (pressed == 0)])
+    assert np.any(pressed == 1) and np.any(pressed == -1) and not np.any(pressed[alpha])
 
 
 def test_bound_coupled_follows_the_stated_correlations():
