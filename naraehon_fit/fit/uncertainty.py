@@ -176,7 +176,8 @@ def _shifted_by_bounds(problem: FitProblem, theta: np.ndarray, cov: Covariance, 
     held[sl] = pressed[sl] == 1
     if released is None or not np.any((pressed != 0) & ~held):
         return np.zeros(cov.sigma_q.shape, dtype=bool)
-    shift = bound_shift(*released, held, rcond)
+    jac, r, jq = released
+    shift = bound_shift(jac, r, jq, held, rcond)
     with np.errstate(invalid="ignore"):
         return np.isfinite(cov.sigma_q) & (np.abs(shift) > cov.sigma_q)
 

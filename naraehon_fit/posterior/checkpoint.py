@@ -206,9 +206,23 @@ class CheckpointBackend(emcee.backends.Backend):
         self._last_flush = time.perf_counter()
         if self.path is None or self._stored == self.iteration:
             return
+        try:
+            self._write(self._stored, self.iteration)
+        except (OSError, RuntimeError, KeyError, TypeError, ValueError) as e:
+            # HDF5 reads some damage (an end-of-file address overwritten) and only fails when asked to write
+            path = self.path
+            self._discard_file()
+            raise InputError(
+                f"the chain checkpoint could not be written ({type(e).__name__}: {e}); the file is damaged: remove "
+                "it, or run without --resume to start a new chain",
+                file=str(path),
+            ) from None
+        self._stored = self.iteration
+
+    def _write(self, a: int, b: int) -> None:
+        """Steps a..b (and the acceptance counts, random state, iteration) into the open file, then H5Fflush."""
         if self._file is None:
             self._file = h5py.File(self.path, "a")
-        a, b = self._stored, self.iteration
         g, chain, log_prob = _group(self._file), _dataset(self._file, "chain"), _dataset(self._file, "log_prob")
         chain.resize(b, axis=0)
         log_prob.resize(b, axis=0)
@@ -219,7 +233,16 @@ class CheckpointBackend(emcee.backends.Backend):
             g.attrs[f"random_state_{i}"] = v
         g.attrs["iteration"] = b
         self._file.flush()
-        self._stored = b
+
+    def _discard_file(self) -> None:
+        """Close the file after a failed write, whatever HDF5 says of it (nothing more is written to it)."""
+        f, self._file = self._file, None
+        self.path = None  # later flushes (close) write nothing
+        if f is not None:
+            try:
+                f.close()
+            except (OSError, RuntimeError):  # pragma: no cover - HDF5 may refuse to close a file it cannot flush
+                pass
 
     def close(self) -> None:
         """Flush and close the file."""

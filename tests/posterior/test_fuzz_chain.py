@@ -18,7 +18,7 @@ import shutil
 import h5py
 import numpy as np
 import pytest
-from hypothesis import given, strategies as st
+from hypothesis import example, given, strategies as st
 
 from naraehon_fit.errors import InputError
 from naraehon_fit.posterior.emcee import run_emcee
@@ -117,6 +117,8 @@ def _chain_or_none(path: pathlib.Path) -> np.ndarray | None:
 @pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
 @fuzz_settings()
 @given(changes=st.lists(mutations(), min_size=1, max_size=3))
+# found by this test: the superblock's end-of-file address zeroed reads fine and fails only on the first write
+@example(changes=[("bytes", 55, b"\x00")])
 def test_resume_from_a_damaged_chain_names_the_file_or_continues_it(chain_file, tmp_path_factory, changes):
     path = tmp_path_factory.getbasetemp() / f"fuzz_chain_{next(_COUNTER)}.h5"
     shutil.copy(chain_file, path)
