@@ -23,9 +23,10 @@ J = Q R with R block upper triangular,
 at a cost O(n_wl n_meas (k + p)^2) instead of the dense O(n_wl^3): linear in wavelengths (issue 19 §2). Unlike the
 normal equations (J^T J, whose condition number is the square of J's), the factorisation keeps J's conditioning:
 on the gunjo series the sigma_s' coefficients are fixed only along directions with singular values 1e-11 of the
-largest, which Dogleg's Gauss--Newton step must resolve as optimistix's dense SVD does. Pseudo-inverses (SVD of the
-k x k and p x p triangles, cut-off ``rcond`` times the largest entry's scale, as lineax's SVD) handle rank
-deficiency; a local column that vanishes (a saturated alpha') is dropped before the factorisation, its value left
+largest, which Dogleg's Gauss--Newton step must resolve as optimistix's dense SVD does. Rank deficiency is handled by a
+pseudo-inverse (SVD) of the p x p border triangle and by back substitution through the k x k local triangles that
+leaves a direction alone where its pivot is small, both cut at ``rcond`` times the largest diagonal entry (as
+lineax's SVD); a local column that vanishes (a saturated alpha') is dropped before the factorisation, its value left
 unchanged by the step.
 
 The blocks come from k + p products of the Jacobian with tangent vectors (column colouring: a tangent of ones over a

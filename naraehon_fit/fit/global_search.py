@@ -206,7 +206,7 @@ def _dense_step(problem: FitProblem, profile_steps: int) -> tuple[Callable, Call
         damp = _marquardt(d, free, lam, jnp.max(d))  # a held parameter: unit diagonal, no gradient
         return -jnp.linalg.solve(h + jnp.diag(damp), jf.T @ r)
 
-    return (lambda theta, y, w: both(theta, y, w)), delta
+    return both, delta
 
 
 def _bordered_step(problem: FitProblem, layout: BorderedLayout, profile_steps: int) -> tuple[Callable, Callable]:
@@ -230,7 +230,7 @@ def _bordered_step(problem: FitProblem, layout: BorderedLayout, profile_steps: i
         damp = damp.at[border_index].set(_marquardt(d_c, free_b, lam, dmax))
         return -lstsq(layout, loc, bord, r, jnp.sqrt(damp))
 
-    return (lambda theta, y, w: both(theta, y, w)), delta
+    return both, delta
 
 
 def profile_solver(problem: FitProblem, steps: int, profile_steps: int = 0, layout: BorderedLayout | None = None):

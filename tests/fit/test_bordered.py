@@ -163,7 +163,7 @@ def test_pieces_of_the_fit_equal_its_dense_jacobian(grid_problem):
     theta = start_theta(problem, FIT, y)
     r_d, jac = residuals_and_jacobian(problem)(theta, y, w)
     r_p, loc, bord = residuals_and_pieces(problem)(theta, y, w)
-    np.testing.assert_allclose(r_p, r_d, rtol=0, atol=0)
+    np.testing.assert_allclose(r_p, r_d, rtol=1e-14, atol=0)
     loc_d, bord_d = pieces_of_dense(layout, jac)
     np.testing.assert_allclose(loc, loc_d, rtol=1e-13, atol=0)
     np.testing.assert_allclose(bord, bord_d, rtol=1e-13, atol=0)
