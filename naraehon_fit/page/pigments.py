@@ -1,0 +1,122 @@
+"""The pigments that may be on a page: each a forward model of its grain size (:class:`naraehon_fit.FittedModel`),
+from a fit.json, an exported library, or the truth of a shipped SYNTHETIC example pigment."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+
+from naraehon_fit.errors import InputError
+from naraehon_fit.files import sha256_file
+from naraehon_fit.fit.predict import FittedModel, load_fit
+from naraehon_fit.page.config import PageConfig
+from naraehon_fit.physics.geometry import Geometry
+
+__all__ = ["PagePigment", "library_models", "synthetic_model"]
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class PagePigment:
+    """A candidate pigment of a page.
+
+    Attributes:
+        name: its name (unique on the page).
+        model: its forward model (grain size -> spectrum under any geometry).
+        source: where it came from (a file and its SHA-256, or ``synthetic:<series>``).
+        synthetic: True when the model is a SYNTHETIC truth, not a fit of measurements.
+    """
+
+    name: str
+    model: FittedModel
+    source: str
+    synthetic: bool
+
+
+def synthetic_model(series: str) -> FittedModel:
+    """The truth of a shipped SYNTHETIC example pigment (:mod:`naraehon_fit.spectra.synth`) as a forward model on
+    the generator's native grid."""
+    from naraehon_fit.spectra import synth
+
+    t = synth.truth_dict(series)
+    wl = synth.native_wavelengths_nm()
+    p = synth.truth_parameters(series, wl)
+    return FittedModel(
+        wavelength_nm=wl,
+        sigma_a=np.asarray(p.sigma_a),
+        sigma_s_prime=np.asarray(p.sigma_s_prime),
+        eta=np.asarray(float(p.eta)),
+        m_ref=float(p.m_ref),
+        beta=float(p.beta),
+        k=float(p.k),
+        gamma=float(p.gamma),
+        d_ref_um=float(p.d_ref_um),
+        grain_law=str(t["grain_law"]),
+        normalization=t["beckmann_normalization"],
+        geometry=Geometry(**t["geometry"]),
+    )
+
+
+def _library_entry_model(entry: dict[str, Any], file: str) -> FittedModel:
+    """A library pigment entry as a forward model (the same checks as a fit.json's)."""
+    doc = {
+        "converged": True,
+        "model": {
+            "grain_law": entry["grain_law"],
+            "d_ref_um": entry["d_ref_um"],
+            "beckmann_normalization": entry["beckmann_normalization"],
+            "eta_model": entry.get("eta_model", "scalar"),
+            "transport": entry.get("transport", "dipole"),
+        },
+        "parameters": entry["parameters"],
+        "wavelength_nm": entry["wavelength_nm"],
+        "spectra": [{"geometry": entry["measurement_geometry"]}],
+    }
+    return FittedModel.from_fit_json(doc, file=f"{file} (pigment {entry['name']!r})")
+
+
+def library_models(cfg: PageConfig) -> list[PagePigment]:
+    """The pigments of ``cfg.library``, in order; names must be unique (InputError naming the entry otherwise)."""
+    out: list[PagePigment] = []
+    for i, spec in enumerate(cfg.library):
+        if spec.fit is not None:
+            path = cfg.resolve(spec.fit)
+            model = load_fit(path)
+            name = spec.name or path.parent.name
+            out.append(PagePigment(name, model, f"{path} sha256:{sha256_file(path)}", False))
+        elif spec.library is not None:
+            out.extend(_from_library(cfg, i))
+        else:
+            series = str(spec.synthetic)
+            try:
+                model = synthetic_model(series)
+            except ValueError as e:
+                raise cfg.error(str(e), "library", i, "synthetic") from None
+            out.append(PagePigment(spec.name or series, model, f"synthetic:{series}", True))
+    names = [p.name for p in out]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise cfg.error(f"pigment names must be unique on a page; repeated: {dup} (set 'name:')", "library")
+    return out
+
+
+def _from_library(cfg: PageConfig, i: int) -> list[PagePigment]:
+    from naraehon_fit.library import load
+
+    spec = cfg.library[i]
+    path = cfg.resolve(str(spec.library))
+    lib = load(path)
+    wanted = spec.pigments if spec.pigments is not None else lib.pigments
+    missing = [n for n in wanted if n not in lib.pigments]
+    if missing:
+        raise cfg.error(f"{missing} not in {path}; it holds {lib.pigments}", "library", i, "pigments")
+    digest = sha256_file(path)
+    out = []
+    for n in wanted:
+        entry = lib.pigment(n)
+        model = _library_entry_model(entry, str(path))
+        out.append(PagePigment(n, model, f"{path} sha256:{digest}", bool(entry.get("synthetic", False))))
+    if not out:
+        raise InputError("the library selects no pigment", file=str(path))
+    return out
