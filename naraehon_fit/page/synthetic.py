@@ -1,0 +1,216 @@
+"""A SYNTHETIC test page (``fit-pigment synth-page --out DIR``): regions of the shipped example pigments at
+varying grain sizes, rendered by the model under several lights with noise, written as raw camera frames with
+white and dark references, together with the truth maps and a page config that maps it.
+
+How it is made (also written into its README.md, its files' metadata and truth.npz):
+
+* the pigments are the truths of the shipped SYNTHETIC example set (:mod:`naraehon_fit.spectra.synth`);
+* the page is split into Voronoi regions, one pigment each; within a region the grain size varies log-linearly
+  along the columns over ``grain_range_um``; a one-pixel-wide paper border between regions is masked out;
+* the exposure scale varies smoothly (0.875 at the corners to 1 at the centre: vignetting, paper tilt);
+* each pixel's reflectance factor is the model's own (:func:`naraehon_fit.physics.pigment.predict_spectrum`,
+  evaluated per pixel, not the page tables), times the scale, times (1 + ``noise`` × a standard normal);
+* raw frames: dark + (white − dark) × R / R_white, where the white frame falls off from the page's centre by up
+  to 20% (uneven light) and dark is a constant 0.02 with 0.001 noise.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import pathlib
+from collections.abc import Sequence
+
+import numpy as np
+
+from naraehon_fit.files import write_atomic, write_text_atomic
+from naraehon_fit.page.pigments import PagePigment, synthetic_model
+from naraehon_fit.page.tables import camera_geometry, pigment_spectra
+
+__all__ = ["DEFAULT_LIGHTS", "DEFAULT_PIGMENTS", "SyntheticPage", "make_page", "write_page"]
+
+DEFAULT_PIGMENTS = ("gunjo-artificial", "gunjo-natural", "rokusho-natural", "gunryoku-artificial")
+#: (azimuth, elevation) of the lights, degrees
+DEFAULT_LIGHTS = ((0.0, 35.0), (120.0, 50.0), (240.0, 65.0))
+WHITE_REFLECTANCE = 0.99
+SYNTHETIC_NOTE = "SYNTHETIC page made by naraehon_fit.page.synthetic (model-rendered, not a capture)"
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class SyntheticPage:
+    """The page's calibrated reflectance (rows, cols, lights, bands) and its truth (per pixel; -1/NaN off the
+    pigment regions)."""
+
+    wavelength_nm: np.ndarray
+    lights: tuple[tuple[float, float], ...]
+    reflectance: np.ndarray
+    pigment: np.ndarray
+    grain_size_um: np.ndarray
+    scale: np.ndarray
+    mask: np.ndarray
+    names: tuple[str, ...]
+    noise: float
+    seed: int
+
+
+def _regions(rows: int, cols: int, n_regions: int, n_pigments: int, rng: np.random.Generator):
+    seeds = rng.uniform([0, 0], [rows, cols], size=(n_regions, 2))
+    rr, cc = np.mgrid[0:rows, 0:cols]
+    dist = (rr[..., None] - seeds[:, 0]) ** 2 + (cc[..., None] - seeds[:, 1]) ** 2
+    order = np.sort(dist, axis=-1)
+    region = np.argmin(dist, axis=-1)
+    border = np.sqrt(order[..., 1]) - np.sqrt(order[..., 0]) < 1.0
+    pig_of_region = np.arange(n_regions) % n_pigments
+    rng.shuffle(pig_of_region)
+    return pig_of_region[region], ~border
+
+
+def make_page(
+    rows: int = 64,
+    cols: int = 96,
+    *,
+    pigments: Sequence[str] = DEFAULT_PIGMENTS,
+    lights: Sequence[tuple[float, float]] = DEFAULT_LIGHTS,
+    wavelength_nm: np.ndarray | None = None,
+    grain_range_um: tuple[float, float] = (4.0, 150.0),
+    noise: float = 0.01,
+    n_regions: int = 12,
+    seed: int = 0,
+) -> SyntheticPage:
+    """Render a synthetic page (see the module's doc); ``noise`` is relative (0.01 = 1%)."""
+    rng = np.random.default_rng(seed)
+    wl = np.linspace(420.0, 680.0, 16) if wavelength_nm is None else np.asarray(wavelength_nm, dtype=np.float64)
+    pig, mask = _regions(rows, cols, n_regions, len(pigments), rng)
+    lo, hi = np.log(grain_range_um[0]), np.log(grain_range_um[1])
+    phase = rng.uniform(0, 1, size=len(pigments))
+    frac = (np.arange(cols)[None, :] / max(cols - 1, 1) + phase[pig]) % 1.0
+    d = np.exp(lo + (hi - lo) * frac)
+    rr, cc = np.mgrid[0:rows, 0:cols]
+    scale = 0.975 + 0.125 * np.cos(np.pi * (rr / rows - 0.5)) * np.cos(np.pi * (cc / cols - 0.5)) - 0.1
+    refl = np.zeros((rows, cols, len(lights), wl.size))
+    models = [PagePigment(n, synthetic_model(n), f"synthetic:{n}", True) for n in pigments]
+    for i, p in enumerate(models):
+        sel = pig == i
+        u = np.log(d[sel])
+        for j, (az, el) in enumerate(lights):
+            v, _ = pigment_spectra(p, camera_geometry(az, el), wl, u)
+            refl[sel, j] = v * scale[sel, None]
+    refl *= 1.0 + noise * rng.standard_normal(refl.shape)
+    return SyntheticPage(
+        wavelength_nm=wl,
+        lights=tuple((float(a), float(e)) for a, e in lights),
+        reflectance=refl,
+        pigment=np.where(mask, pig, -1),
+        grain_size_um=np.where(mask, d, np.nan),
+        scale=np.where(mask, scale, np.nan),
+        mask=mask,
+        names=tuple(pigments),
+        noise=noise,
+        seed=seed,
+    )
+
+
+def _raw_frames(page: SyntheticPage, rng: np.random.Generator):
+    rows, cols = page.mask.shape
+    rr, cc = np.mgrid[0:rows, 0:cols]
+    falloff = 1.0 - 0.2 * (((rr - rows / 2) / rows) ** 2 + ((cc - cols / 2) / cols) ** 2) * 2
+    dark = 0.02 + 0.001 * rng.standard_normal((rows, cols, page.wavelength_nm.size))
+    for j in range(len(page.lights)):
+        white = dark + falloff[..., None] * np.linspace(0.6, 0.9, page.wavelength_nm.size)
+        raw = dark + (white - dark) * page.reflectance[:, :, j] / WHITE_REFLECTANCE
+        yield j, raw.astype(np.float32), white.astype(np.float32), dark.astype(np.float32)
+
+
+def _write_tiff(path: pathlib.Path, cube: np.ndarray) -> None:
+    import tifffile
+
+    write_atomic(path, lambda tmp: tifffile.imwrite(tmp, cube, description=SYNTHETIC_NOTE, photometric="minisblack"))
+
+
+def _write_envi(path: pathlib.Path, cube: np.ndarray, wl: np.ndarray) -> None:
+    import spectral.io.envi as envi
+
+    meta = {"wavelength": [f"{w:g}" for w in wl], "wavelength units": "nm", "description": SYNTHETIC_NOTE}
+    envi.save_image(str(path), cube, metadata=meta, force=True, interleave="bil", ext=".img")
+
+
+def _write_bands(pattern: pathlib.Path, cube: np.ndarray, wl: np.ndarray) -> None:
+    for b, w in enumerate(wl):
+        _write_tiff(pathlib.Path(str(pattern).replace("{nm}", f"{w:g}")), np.ascontiguousarray(cube[:, :, b]))
+
+
+def _write_exr(path: pathlib.Path, cube: np.ndarray, wl: np.ndarray) -> None:
+    import OpenEXR
+
+    chans = {f"{w:g}nm": np.ascontiguousarray(cube[:, :, b]) for b, w in enumerate(wl)}
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage, "comment": SYNTHETIC_NOTE}
+    write_atomic(path, lambda tmp: OpenEXR.File(header, chans).write(tmp))
+
+
+_NAMES = {"tiff": "{kind}_{j}.tif", "envi": "{kind}_{j}.hdr", "bands": "{kind}_{j}_b{{nm}}.tif", "exr": "{kind}_{j}.exr"}
+
+
+def _write_cube(fmt: str, path: pathlib.Path, cube: np.ndarray, wl: np.ndarray) -> None:
+    if fmt == "tiff":
+        _write_tiff(path, cube)
+    elif fmt == "envi":
+        _write_envi(path, cube, wl)
+    elif fmt == "bands":
+        _write_bands(path, cube, wl)
+    else:
+        _write_exr(path, cube, wl)
+
+
+def _config_text(page: SyntheticPage, fmt: str, names: list[tuple[str, str, str]]) -> str:
+    lines = [
+        f"# {SYNTHETIC_NOTE}; seed {page.seed}, noise {page.noise:g} (relative). Truth in truth.npz.",
+        "page: synthetic-page",
+        f'description: "{SYNTHETIC_NOTE}"',
+        f"wavelengths_nm: [{', '.join(f'{w:g}' for w in page.wavelength_nm)}]",
+        f"white_reflectance: {WHITE_REFLECTANCE}",
+        "mask: mask.tif",
+        "captures:",
+    ]
+    for (az, el), (cap, white, dark) in zip(page.lights, names):
+        lines += [f"  - file: {cap}", f"    format: {fmt}", f"    light: {{azimuth_deg: {az:g}, elevation_deg: {el:g}}}",
+                  f"    white: {white}", f"    dark: {dark}"]
+    lines.append("library:")
+    lines += [f"  - synthetic: {n}" for n in page.names]
+    lines += ["grain_size_um: {min: 2, max: 300}", "chunk: {rows: 32, cols: 32}", "output: out"]
+    return "\n".join(lines) + "\n"
+
+
+def write_page(out: str | pathlib.Path, page: SyntheticPage, fmt: str = "tiff") -> pathlib.Path:
+    """Write ``page`` into folder ``out`` as raw frames in format ``fmt`` (tiff, envi, bands, exr), a mask, the
+    truth (truth.npz), a README and page.yaml; returns page.yaml's path."""
+    out = pathlib.Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(page.seed + 1)
+    names = []
+    for j, raw, white, dark in _raw_frames(page, rng):
+        trio = tuple(_NAMES[fmt].format(kind=k, j=j) for k in ("capture", "white", "dark"))
+        for name, cube in zip(trio, (raw, white, dark)):
+            _write_cube(fmt, out / name, cube, page.wavelength_nm)
+        names.append(trio)
+    _write_tiff(out / "mask.tif", page.mask.astype(np.uint8))
+    np.savez_compressed(
+        out / "truth.npz", note=SYNTHETIC_NOTE, pigment=page.pigment, grain_size_um=page.grain_size_um,
+        scale=page.scale, mask=page.mask, names=np.array(page.names), wavelength_nm=page.wavelength_nm,
+        lights=np.array(page.lights), noise=page.noise, seed=page.seed, reflectance=page.reflectance,
+    )
+    write_text_atomic(out / "README.md", _readme(page, fmt))
+    return write_text_atomic(out / "page.yaml", _config_text(page, fmt, names))
+
+
+def _readme(page: SyntheticPage, fmt: str) -> str:
+    from naraehon_fit.page import synthetic
+
+    doc = (synthetic.__doc__ or "").split("How it is made", 1)[-1]
+    rows, cols = page.mask.shape
+    return (
+        f"# SYNTHETIC page ({rows} x {cols} pixels, {len(page.lights)} lights, {page.wavelength_nm.size} bands)\n\n"
+        f"Not a capture: made by `naraehon_fit.page.synthetic` (seed {page.seed}, relative noise {page.noise:g}), "
+        f"written as {fmt} frames. Pigments: {', '.join(page.names)} (the truths of the shipped SYNTHETIC "
+        f"example set).\n\nHow it is made{doc}\n"
+        "`truth.npz` holds the truth maps (pigment index, grain_size_um, scale, mask) and the noisy calibrated "
+        "reflectance; `page.yaml` maps the page: `fit-pigment map --config page.yaml`.\n"
+    )
