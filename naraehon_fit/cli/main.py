@@ -4,6 +4,10 @@
                 [--seed N] [--quiet]                                      (naraehon_fit.cli.fit)
     fit-pigment predict --fit DIR/fit.json --grain-size-um D [...]        (naraehon_fit.cli.predict)
     fit-pigment export --fit DIR/fit.json [...] --out PATH                (naraehon_fit.cli.export)
+    fit-pigment map --config page.yaml [...]                              (naraehon_fit.cli.map)
+    fit-pigment render --maps DIR --light AZ,EL [...] --out PATH          (naraehon_fit.cli.render)
+    fit-pigment view --maps DIR --out page.html                           (naraehon_fit.cli.view)
+    fit-pigment synth-page --out DIR [...]                                (naraehon_fit.cli.synth_page)
 
 Exit status: 0 success, 3 when the posterior stopped at its step cap before converging (everything written,
 flagged in fit.json), 2 usage or input errors (nothing written), 1 when the fit fails (the solver's status is
@@ -31,7 +35,14 @@ _T_START = time.perf_counter()
 #: subcommand -> the module whose ``main(argv)`` runs it; anything else is the fit (:mod:`naraehon_fit.cli.fit`).
 #: Imported when chosen: ``export`` imports colour-science and OpenEXR, which a fit's main process must not
 #: import (the helper process imports colour-science meanwhile: BENCHMARKS.md, "fit").
-SUBCOMMANDS = {"predict": "naraehon_fit.cli.predict", "export": "naraehon_fit.cli.export"}
+SUBCOMMANDS = {
+    "predict": "naraehon_fit.cli.predict",
+    "export": "naraehon_fit.cli.export",
+    "map": "naraehon_fit.cli.map",
+    "render": "naraehon_fit.cli.render",
+    "view": "naraehon_fit.cli.view",
+    "synth-page": "naraehon_fit.cli.synth_page",
+}
 
 
 def main(argv: Sequence[str] | None = None, *, helper: Helper | None = None, t_start: float | None = None) -> int:

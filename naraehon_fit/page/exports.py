@@ -59,7 +59,7 @@ def page_summary(store: PageStore, page: PreparedPage, timings: dict[str, Any]) 
         "pixels_at_range_edge": int(store.read("at_range_edge")[fitted].sum()),
         "timings": {**timings, "pixels_per_s": n / timings["tiles_s"] if timings["tiles_s"] > 0 else None,
                     "total_s": total_s},
-        "attrs": store.attrs,
+        "attrs": {k: v for k, v in store.attrs.items() if k != "pigments"},
     }
 
 

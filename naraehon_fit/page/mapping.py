@@ -9,17 +9,16 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import json
 import pathlib
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
 from naraehon_fit.page.captures import CaptureSet, open_captures
 from naraehon_fit.page.config import PageConfig
-from naraehon_fit.page.pigments import PagePigment, library_models
+from naraehon_fit.page.pigments import PagePigment, library_models, model_to_dict
 from naraehon_fit.page.store import PageStore
 from naraehon_fit.page.tables import PageTables, build_tables, camera_geometry
 from naraehon_fit.page.tiles import Tile, TileWork, compute_tile, tile_grid
@@ -101,7 +100,11 @@ def _attrs(page: PreparedPage) -> dict[str, Any]:
         "page": cfg.page,
         "config": str(cfg.path) if cfg.path else None,
         "config_sha256": cfg.sha256,
-        "pigments": [{"name": p.name, "source": p.source, "synthetic": p.synthetic} for p in page.pigments],
+        "pigments": [
+            {"name": p.name, "source": p.source, "synthetic": p.synthetic, "model": model_to_dict(p.model)}
+            for p in page.pigments
+        ],
+        "grid_points": cfg.fit.grid_points,
         "synthetic_library": any(p.synthetic for p in page.pigments),
         "wavelength_nm": page.captures.wavelength_nm.tolist(),
         "lights": [c.light.model_dump() for c in cfg.captures],
@@ -135,8 +138,7 @@ def map_page(
     *,
     restart: bool = False,
     scheduler: str | None = None,
-    progress: Callable[[Iterable[Tile], int], Any] | None = None,
-    on_tile: Callable[[Tile], None] | None = None,
+    progress: Callable[[str, int, int], None] | None = None,
 ) -> MapResult:
     """Fit every tile of ``cfg``'s page and write its outputs (see the module's doc).
 
@@ -144,9 +146,12 @@ def map_page(
 
     - ``restart``: discard an unfinished store of other inputs instead of refusing.
     - ``scheduler``: a Dask scheduler address or ``local:N`` (default: ``cfg.dask``, else this process).
-    - ``on_tile``: called after each tile is stored (progress bars; tests stop a run with it).
+    - ``progress``: called as ``progress(step, done, total)`` (tiles stored so far, of all); an exception it
+      raises stops the run, leaving a resumable store.
     """
+    report = progress or (lambda *_: None)
     t0 = time.perf_counter()
+    report("tabulating pigments", 0, 0)
     page = prepare(cfg)
     t_prep = time.perf_counter() - t0
     out = cfg.output_dir
@@ -154,11 +159,13 @@ def map_page(
     store = PageStore.create_or_resume(out, shape, (cfg.chunk.rows, cfg.chunk.cols), _attrs(page), restart=restart)
     finished = store.tiles_done()
     todo = [t for t in page.tiles if not finished[t.index]]
+    count = [len(page.tiles) - len(todo)]
+    report("tiles", count[0], len(page.tiles))
 
     def done(tile: Tile, maps: dict[str, np.ndarray]) -> None:
         store.write_tile(tile.rows, tile.cols, maps, tile.index)
-        if on_tile is not None:
-            on_tile(tile)
+        count[0] += 1
+        report("tiles", count[0], len(page.tiles))
 
     t1 = time.perf_counter()
     sched = scheduler or (cfg.dask.scheduler if cfg.dask else None)
@@ -167,13 +174,16 @@ def map_page(
     else:
         _run_local(page.work, todo, done)
     t_fit = time.perf_counter() - t1
+    report("writing outputs", count[0], len(page.tiles))
     final = store.finish(out)
     from naraehon_fit.page.exports import write_outputs
 
-    timings = {"prepare_s": t_prep, "tiles_s": t_fit, "tiles_run": len(todo), "tiles_resumed": len(page.tiles) - len(todo)}
+    timings = {
+        "prepare_s": t_prep,
+        "tiles_s": t_fit,
+        "tiles_run": len(todo),
+        "tiles_resumed": len(page.tiles) - len(todo),
+        "scheduler": sched or "in-process",
+    }
     summary, files = write_outputs(final, page, timings)
     return MapResult(final.path, summary, files)
-
-
-def summary_json(summary: dict[str, Any]) -> str:
-    return json.dumps(summary, indent=2, sort_keys=False) + "\n"

@@ -14,7 +14,7 @@ from naraehon_fit.fit.predict import FittedModel, load_fit
 from naraehon_fit.page.config import PageConfig
 from naraehon_fit.physics.geometry import Geometry
 
-__all__ = ["PagePigment", "library_models", "synthetic_model"]
+__all__ = ["PagePigment", "library_models", "model_from_dict", "model_to_dict", "synthetic_model"]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -120,3 +120,39 @@ def _from_library(cfg: PageConfig, i: int) -> list[PagePigment]:
     if not out:
         raise InputError("the library selects no pigment", file=str(path))
     return out
+
+
+def model_to_dict(model: FittedModel) -> dict[str, Any]:
+    """A forward model as plain JSON values (stored in a map's attributes, so that a map renders on its own)."""
+    return {
+        "wavelength_nm": model.wavelength_nm.tolist(),
+        "sigma_a": model.sigma_a.tolist(),
+        "sigma_s_prime": model.sigma_s_prime.tolist(),
+        "eta": np.asarray(model.eta).tolist(),
+        "m_ref": model.m_ref,
+        "beta": model.beta,
+        "k": model.k,
+        "gamma": model.gamma,
+        "d_ref_um": model.d_ref_um,
+        "grain_law": model.grain_law,
+        "normalization": model.normalization,
+        "geometry": model.geometry.to_dict(),
+        "eta_cauchy": None if model.eta_cauchy is None else list(model.eta_cauchy),
+        "transport": model.transport,
+    }
+
+
+def model_from_dict(doc: dict[str, Any]) -> FittedModel:
+    """The inverse of :func:`model_to_dict`."""
+    arrays = {k: np.asarray(doc[k], dtype=np.float64) for k in ("wavelength_nm", "sigma_a", "sigma_s_prime", "eta")}
+    scalars = {k: float(doc[k]) for k in ("m_ref", "beta", "k", "gamma", "d_ref_um")}
+    cauchy = doc.get("eta_cauchy")
+    return FittedModel(
+        **arrays,
+        **scalars,
+        grain_law=str(doc["grain_law"]),
+        normalization=doc["normalization"],
+        geometry=Geometry(**doc["geometry"]),
+        eta_cauchy=None if cauchy is None else (float(cauchy[0]), float(cauchy[1])),
+        transport=str(doc.get("transport", "dipole")),
+    )
