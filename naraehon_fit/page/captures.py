@@ -107,8 +107,8 @@ def _wavelengths(cfg: PageConfig, first: CubeSource) -> np.ndarray:
     return wl
 
 
-def _open(cfg: PageConfig, p: str, fmt: str, band_axis: str, n: int | None) -> CubeSource:
-    return open_cube(pathlib.Path(cfg.resolve(p)), fmt, band_axis, n)
+def _open(cfg: PageConfig, p: str, fmt: str, band_axis: str) -> CubeSource:
+    return open_cube(pathlib.Path(cfg.resolve(p)), fmt, band_axis)
 
 
 def _reference_white(cfg: PageConfig, i: int, cube: CubeSource, dark: CubeSource | None) -> np.ndarray:
@@ -129,7 +129,6 @@ def _reference_white(cfg: PageConfig, i: int, cube: CubeSource, dark: CubeSource
 def open_captures(cfg: PageConfig) -> CaptureSet:
     """Open every capture and reference of ``cfg`` and check them against each other (shapes, bands,
     wavelengths); read nothing but headers and reference regions."""
-    n_cfg = None if cfg.wavelengths_nm is None else len(cfg.wavelengths_nm)
     caps: list[_Capture] = []
     first: CubeSource | None = None
     for i, spec in enumerate(cfg.captures):
@@ -137,11 +136,11 @@ def open_captures(cfg: PageConfig) -> CaptureSet:
             fmt = spec.cube_format()
         except ValueError as e:
             raise cfg.error(str(e), "captures", i, "format") from None
-        cube = _open(cfg, spec.file, fmt, spec.band_axis, n_cfg)
+        cube = _open(cfg, spec.file, fmt, spec.band_axis)
         first = first or cube
         _check_same("capture", cube, first, cfg, "captures", i, "file")
-        white = _open(cfg, spec.white, fmt, spec.band_axis, n_cfg) if spec.white else None
-        dark = _open(cfg, spec.dark, fmt, spec.band_axis, n_cfg) if spec.dark else None
+        white = _open(cfg, spec.white, fmt, spec.band_axis) if spec.white else None
+        dark = _open(cfg, spec.dark, fmt, spec.band_axis) if spec.dark else None
         for name, f in (("white", white), ("dark", dark)):
             if f is not None:
                 _check_same(f"{name} frame", f, first, cfg, "captures", i, name)
@@ -151,7 +150,7 @@ def open_captures(cfg: PageConfig) -> CaptureSet:
     wl = _wavelengths(cfg, first)
     mask = None
     if cfg.mask is not None:
-        mask = open_cube(pathlib.Path(cfg.resolve(cfg.mask)), "tiff", "last", 1)
+        mask = open_cube(pathlib.Path(cfg.resolve(cfg.mask)), "tiff", "last")
         if mask.shape[:2] != first.shape[:2]:
             raise cfg.error(f"mask {mask.file} is {mask.shape[:2]}; the captures are {first.shape[:2]}", "mask")
     return CaptureSet(tuple(caps), wl, first.shape[0], first.shape[1], mask, cfg.white_reflectance)

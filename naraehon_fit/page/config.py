@@ -97,6 +97,8 @@ class CaptureSpec(StrictModel):
     white: str | None = None
     dark: str | None = None
     reference_region: ReferenceRegion | None = None
+    #: where a TIFF's bands are: ``auto`` reads the file's own layout (interleaved samples: last; a page per
+    #: band: first)
     band_axis: Literal["auto", "first", "last"] = "auto"
 
     @model_validator(mode="after")

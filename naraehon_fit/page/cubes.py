@@ -36,7 +36,7 @@ class CubeSource(Protocol):
         ...
 
 
-Opener = Callable[[pathlib.Path, str, "int | None"], CubeSource]
+Opener = Callable[[pathlib.Path, str], CubeSource]
 _READERS: dict[str, Opener] = {}
 
 
@@ -54,16 +54,16 @@ def formats() -> tuple[str, ...]:
     return tuple(sorted(_READERS))
 
 
-def open_cube(path: pathlib.Path, fmt: str, band_axis: str = "auto", n_bands: int | None = None) -> CubeSource:
-    """Open ``path`` with the reader of ``fmt``; ``band_axis`` (``auto``, ``first``, ``last``) and ``n_bands`` (the
-    config's wavelength count) place the band axis of a TIFF.
+def open_cube(path: pathlib.Path, fmt: str, band_axis: str = "auto") -> CubeSource:
+    """Open ``path`` with the reader of ``fmt``; ``band_axis`` (``auto``, ``first``, ``last``) places the band axis
+    of a TIFF.
 
     **Raises:** :class:`InputError` naming the file for a missing file, an unreadable one or an unknown format.
     """
     if fmt not in _READERS:
         raise InputError(f"unknown cube format {fmt!r}: valid formats are {', '.join(formats())}", file=str(path))
     try:
-        return _READERS[fmt](path, band_axis, n_bands)
+        return _READERS[fmt](path, band_axis)
     except InputError:
         raise
     except FileNotFoundError:
@@ -77,21 +77,16 @@ def _require(path: pathlib.Path) -> None:
         raise InputError("file not found", file=str(path))
 
 
-def _three_d(a: Any, path: pathlib.Path, band_axis: str, n_bands: int | None) -> tuple[Any, bool]:
-    """(array as (rows, cols, bands) or (bands, rows, cols), True if bands come first) of a TIFF's array."""
-    shape = tuple(a.shape)
-    if len(shape) == 2:
-        return a, False
-    if len(shape) != 3:
-        raise InputError(f"a cube must have 3 axes (rows, cols, bands); this one has shape {shape}", file=str(path))
+def _bands_first(a: Any, path: pathlib.Path, band_axis: str) -> bool:
+    """Whether a 3-axis TIFF holds its bands first: as ``band_axis`` says, else as the file's own axes say
+    (tifffile's series axes: samples ``S`` last means one page of interleaved bands, ``...YX`` a page per band)."""
+    if len(a.shape) not in (2, 3):
+        raise InputError(f"a cube must have 3 axes (rows, cols, bands); this one has shape {a.shape}", file=str(path))
+    if len(a.shape) == 2 or band_axis == "last":
+        return False
     if band_axis == "first":
-        return a, True
-    if band_axis == "last":
-        return a, False
-    first, last = shape[0] == n_bands, shape[2] == n_bands
-    if n_bands is not None and first != last:
-        return a, first
-    return a, shape[0] < shape[2]  # the shortest end axis is the bands'
+        return True
+    return not str(getattr(a, "axes", "YXS")).endswith("S")
 
 
 @dataclasses.dataclass
@@ -118,28 +113,42 @@ class _ArraySource:
         return np.asarray(self.array[rows, cols, :], dtype=np.float64)
 
 
-def _tiff_array(path: pathlib.Path) -> Any:
-    """A lazily read array of a TIFF's first series (zarr over its strips or tiles)."""
-    import tifffile
-    import zarr
+class _TiffArray:
+    """The first series of a TIFF as a lazily read array: each window read opens the file, reads only the strips
+    or tiles it needs (zarr over the TIFF) and closes it again, so no file stays open between reads."""
 
-    _require(path)
-    with tifffile.TiffFile(path) as tf:
-        if not tf.series:
-            raise InputError("a TIFF with no image", file=str(path))
-    store = tifffile.imread(path, aszarr=True)
-    return zarr.open(store, mode="r")
+    def __init__(self, path: pathlib.Path):
+        import tifffile
+
+        _require(path)
+        self.path = path
+        with tifffile.TiffFile(path) as tf:
+            if not tf.series:
+                raise InputError("a TIFF with no image", file=str(path))
+            self.shape = tuple(int(n) for n in tf.series[0].shape)
+            self.axes = str(tf.series[0].axes)
+        self.ndim = len(self.shape)
+
+    def __getitem__(self, key: Any) -> np.ndarray:
+        import tifffile
+        import zarr
+
+        with tifffile.TiffFile(self.path) as tf, tf.series[0].aszarr() as store:
+            return np.asarray(zarr.open_array(store, mode="r")[key])
+
+
+def _tiff_array(path: pathlib.Path) -> Any:
+    return _TiffArray(path)
 
 
 @register("tiff")
-def _open_tiff(path: pathlib.Path, band_axis: str, n_bands: int | None) -> CubeSource:
+def _open_tiff(path: pathlib.Path, band_axis: str) -> CubeSource:
     arr = _tiff_array(path)
-    a, first = _three_d(arr, path, band_axis, n_bands)
-    return _ArraySource(str(path), a, first)
+    return _ArraySource(str(path), arr, _bands_first(arr, path, band_axis))
 
 
 @register("envi")
-def _open_envi(path: pathlib.Path, band_axis: str, n_bands: int | None) -> CubeSource:
+def _open_envi(path: pathlib.Path, band_axis: str) -> CubeSource:
     import spectral.io.envi as envi
 
     _require(path)
@@ -179,7 +188,7 @@ class _BandsSource:
 
 
 @register("bands")
-def _open_bands(path: pathlib.Path, band_axis: str, n_bands: int | None) -> CubeSource:
+def _open_bands(path: pathlib.Path, band_axis: str) -> CubeSource:
     """``path`` holds ``{nm}``; each match's number is its wavelength (nm), sorted increasing."""
     pattern = str(path)
     if "{nm}" not in pattern:
@@ -199,7 +208,7 @@ def _open_bands(path: pathlib.Path, band_axis: str, n_bands: int | None) -> Cube
 
 
 @register("exr")
-def _open_exr(path: pathlib.Path, band_axis: str, n_bands: int | None) -> CubeSource:
+def _open_exr(path: pathlib.Path, band_axis: str) -> CubeSource:
     """Channels whose names hold a number (``450``, ``b450nm``, ``S0.450``...): that number is the wavelength,
     nm; the whole file is read (OpenEXR reads whole parts)."""
     from naraehon_fit.outputs.exr import read_exr

@@ -44,9 +44,11 @@ class PixelFit(NamedTuple):
 
 
 def _profile_cost(y: jax.Array, r: jax.Array) -> jax.Array:
-    """c = |y|² − (y·r)₊²/|r|² (the exposure scale eliminated), with |r|² > 0."""
-    g = jnp.maximum(jnp.dot(y, r), 0.0)
-    return jnp.dot(y, y) - g * g / jnp.dot(r, r)
+    """c = |y − s r|² with s = (y·r)₊/|r|² (the exposure scale eliminated), |r|² > 0; as the residual's square,
+    not |y|² − (y·r)²/|r|², which cancels catastrophically in float32 near a good fit."""
+    s = jnp.maximum(jnp.dot(y, r), 0.0) / jnp.dot(r, r)
+    res = y - s * r
+    return jnp.dot(res, res)
 
 
 def _refine_one(y, values, slopes, log_d, k, steps):

@@ -123,7 +123,11 @@ def _raw_frames(page: SyntheticPage, rng: np.random.Generator):
 def _write_tiff(path: pathlib.Path, cube: np.ndarray) -> None:
     import tifffile
 
-    write_atomic(path, lambda tmp: tifffile.imwrite(tmp, cube, description=SYNTHETIC_NOTE, photometric="minisblack"))
+    planar = {"planarconfig": "contig"} if cube.ndim == 3 else {}
+    write_atomic(
+        path,
+        lambda tmp: tifffile.imwrite(tmp, cube, description=SYNTHETIC_NOTE, photometric="minisblack", **planar),
+    )
 
 
 def _write_envi(path: pathlib.Path, cube: np.ndarray, wl: np.ndarray) -> None:
