@@ -157,12 +157,15 @@ class FitSpec(StrictModel):
     """How each pixel is fitted (:mod:`naraehon_fit.page.pixels`).
 
     ``grid_points``: grain sizes tabulated log-evenly over the range (the search grid; the refinement between
-    them uses cubic Hermite interpolation with the model's exact derivative). ``noise_std``: the reflectance
+    them uses cubic Hermite interpolation with the model's exact derivative). ``candidates``: how many pigments,
+    best on the grid first, are refined per pixel (0: all). ``noise_std``: the reflectance
     noise (1 sigma, absolute) if known; else it is estimated per pixel from its residual.
     """
 
     grid_points: int = Field(96, ge=8, le=1024)
     newton_steps: int = Field(6, ge=0, le=50)
+    #: pigments refined per pixel, best on the grid first (the rest keep their grid cost); 0: all
+    candidates: int = Field(2, ge=0, le=64)
     noise_std: float | None = Field(None, gt=0.0)
 
 

@@ -27,7 +27,8 @@ import numpy as np
 from naraehon_fit.errors import InputError
 from naraehon_fit.page.pigments import PagePigment, model_from_dict
 from naraehon_fit.page.store import PageStore
-from naraehon_fit.page.tables import build_tables, camera_geometry, hermite
+from naraehon_fit.page.pixels import pigment_rows
+from naraehon_fit.page.tables import build_tables, camera_geometry
 
 __all__ = ["Crop", "reflectance", "render", "render_wavelengths", "write_render"]
 
@@ -72,8 +73,7 @@ def render_wavelengths(pigments: Sequence[PagePigment]) -> np.ndarray:
 
 @jax.jit
 def _pixel_spectra(values, slopes, log_d, pigment, u, scale):
-    r = jax.vmap(hermite, in_axes=(0, 0, None, 0))(values[pigment], slopes[pigment], log_d, u)
-    return scale[:, None] * r
+    return scale[:, None] * pigment_rows(values, slopes, log_d, pigment, u)
 
 
 def reflectance(

@@ -19,9 +19,9 @@ import numpy as np
 
 from naraehon_fit.page.captures import CaptureSet, open_captures
 from naraehon_fit.page.config import PageConfig
-from naraehon_fit.page.pixels import PixelFit, fit_pixels
+from naraehon_fit.page.pixels import PixelFit, fit_pixels, pigment_rows
 from naraehon_fit.page.store import BAND_MAPS, PIXEL_MAPS
-from naraehon_fit.page.tables import PageTables, hermite
+from naraehon_fit.page.tables import PageTables
 
 __all__ = ["Tile", "TileWork", "compute_tile", "tile_grid"]
 
@@ -96,7 +96,9 @@ def _fit(y: np.ndarray, work: TileWork) -> tuple[PixelFit, np.ndarray]:
     else:
         yj = jnp.asarray(padded)
     noise = jnp.asarray(work.config.fit.noise_std or 0.0)
-    fit = fit_pixels(yj, values, slopes, log_d, noise, steps=work.config.fit.newton_steps)
+    fit = fit_pixels(
+        yj, values, slopes, log_d, noise, steps=work.config.fit.newton_steps, candidates=work.config.fit.candidates
+    )
     spectra = _model_spectra(values, slopes, log_d, fit.pigment, fit.log_d, fit.scale)
     fit = PixelFit(*(np.asarray(f)[:n] for f in fit))
     return fit, np.asarray(spectra)[:n]
@@ -104,8 +106,7 @@ def _fit(y: np.ndarray, work: TileWork) -> tuple[PixelFit, np.ndarray]:
 
 @jax.jit
 def _model_spectra(values, slopes, log_d, pigment, u, scale):
-    r = jax.vmap(hermite, in_axes=(0, 0, None, 0))(values[pigment], slopes[pigment], log_d, u)
-    return scale[:, None] * r
+    return scale[:, None] * pigment_rows(values, slopes, log_d, pigment, u)
 
 
 def _log_linear(table: np.ndarray, log_d: np.ndarray, u: np.ndarray) -> np.ndarray:
