@@ -49,10 +49,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     if not args.quiet:
         s = result.summary
-        rows = [f"  {p['name']}: {p['pixels']} px, median d {_fmt(p['median_grain_size_um'])} µm" for p in s["pigments"]]
+        rows = [
+            f"  {p['name']}: {p['pixels']} px, median d {_fmt(p['median_grain_size_um'])} µm" for p in s["pigments"]
+        ]
         t = s["timings"]
-        print(f"{s['page']}: {s['pixels_fitted']} pixels fitted in {t['total_s']:.1f} s "
-              f"({_fmt(t['pixels_per_s'])} px/s), median ΔE2000 {_fmt(s['median_delta_e2000'])}")
+        print(
+            f"{s['page']}: {s['pixels_fitted']} pixels fitted in {t['total_s']:.1f} s "
+            f"({_fmt(t['pixels_per_s'])} px/s), median ΔE2000 {_fmt(s['median_delta_e2000'])}"
+        )
         print("\n".join(rows))
         print(json.dumps([str(f) for f in [result.store, *result.files]]))
     return 0

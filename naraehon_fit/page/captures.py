@@ -95,9 +95,7 @@ def _wavelengths(cfg: PageConfig, first: CubeSource) -> np.ndarray:
         raise cfg.error(f"{first.file} does not carry its wavelengths: give wavelengths_nm", "wavelengths_nm")
     wl = np.asarray(cfg_wl if cfg_wl is not None else file_wl, dtype=np.float64)
     if wl.size != first.shape[2]:
-        raise cfg.error(
-            f"{wl.size} wavelengths for {first.shape[2]} bands of {first.file}", "wavelengths_nm"
-        )
+        raise cfg.error(f"{wl.size} wavelengths for {first.shape[2]} bands of {first.file}", "wavelengths_nm")
     if file_wl is not None and cfg_wl is not None:
         diff = np.max(np.abs(np.asarray(file_wl) - wl)) if file_wl.size == wl.size else np.inf
         if diff > WAVELENGTH_TOLERANCE_NM:
@@ -116,13 +114,18 @@ def _reference_white(cfg: PageConfig, i: int, cube: CubeSource, dark: CubeSource
     assert reg is not None
     r0, c0, r1, c1 = reg.row, reg.col, reg.row + reg.height, reg.col + reg.width
     if r1 > cube.shape[0] or c1 > cube.shape[1]:
-        raise cfg.error(f"the region ends at row {r1}, column {c1}, outside the {cube.shape[:2]} image",
-                        "captures", i, "reference_region")
+        raise cfg.error(
+            f"the region ends at row {r1}, column {c1}, outside the {cube.shape[:2]} image",
+            "captures",
+            i,
+            "reference_region",
+        )
     win = cube.read(slice(r0, r1), slice(c0, c1)) - (dark.read(slice(r0, r1), slice(c0, c1)) if dark else 0.0)
     white = np.mean(win, axis=(0, 1))
     if not np.all(np.isfinite(white) & (white > 0)):
-        raise cfg.error("the reference region's mean (minus dark) must be > 0 in every band",
-                        "captures", i, "reference_region")
+        raise cfg.error(
+            "the reference region's mean (minus dark) must be > 0 in every band", "captures", i, "reference_region"
+        )
     return white
 
 

@@ -24,9 +24,11 @@ def client_for(scheduler: str) -> Iterator[Any]:
         n = int(m.group(1))
         if not 1 <= n <= 64:
             raise InputError(f"local:{n}: the number of workers must be 1-64", key="dask.scheduler")
-        with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
-            with Client(cluster) as client:
-                yield client
+        with (
+            LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster,
+            Client(cluster) as client,
+        ):
+            yield client
         return
     if not re.fullmatch(r"(tcp|tls|inproc|ucx)://\S+", scheduler.strip()):
         raise InputError(

@@ -26,6 +26,7 @@ Paths are relative to ``data_root`` (itself relative to the config's folder; def
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
 import pathlib
@@ -68,8 +69,8 @@ class LightSpec(StrictModel):
 class ViewSpec(StrictModel):
     """The camera's direction: polar angle from the page's normal (degrees, [0, 90)) and azimuth (degrees)."""
 
-    zenith_deg: float = Field(0.0, ge=0.0, lt=90.0)
-    azimuth_deg: float = Field(0.0, ge=-360.0, le=360.0)
+    zenith_deg: float = Field(default=0.0, ge=0.0, lt=90.0)
+    azimuth_deg: float = Field(default=0.0, ge=-360.0, le=360.0)
 
 
 class ReferenceRegion(StrictModel):
@@ -143,8 +144,8 @@ class LibrarySpec(StrictModel):
 class GrainRange(StrictModel):
     """The search range of the grain size, µm (``min`` < ``max``, both > 0)."""
 
-    min: float = Field(2.0, gt=0.0)
-    max: float = Field(300.0, gt=0.0)
+    min: float = Field(default=2.0, gt=0.0)
+    max: float = Field(default=300.0, gt=0.0)
 
     @model_validator(mode="after")
     def _ordered(self) -> GrainRange:
@@ -162,18 +163,18 @@ class FitSpec(StrictModel):
     noise (1 sigma, absolute) if known; else it is estimated per pixel from its residual.
     """
 
-    grid_points: int = Field(96, ge=8, le=1024)
-    newton_steps: int = Field(6, ge=0, le=50)
+    grid_points: int = Field(default=96, ge=8, le=1024)
+    newton_steps: int = Field(default=6, ge=0, le=50)
     #: pigments refined per pixel, best on the grid first (the rest keep their grid cost); 0: all
-    candidates: int = Field(2, ge=0, le=64)
-    noise_std: float | None = Field(None, gt=0.0)
+    candidates: int = Field(default=2, ge=0, le=64)
+    noise_std: float | None = Field(default=None, gt=0.0)
 
 
 class ChunkSpec(StrictModel):
     """The image is fitted in tiles of ``rows`` x ``cols`` pixels: the unit of work, of storage and of resuming."""
 
-    rows: int = Field(128, ge=1, le=8192)
-    cols: int = Field(128, ge=1, le=8192)
+    rows: int = Field(default=128, ge=1, le=8192)
+    cols: int = Field(default=128, ge=1, le=8192)
 
 
 class DaskSpec(StrictModel):
@@ -192,7 +193,7 @@ class PageConfig(StrictModel):
     wavelengths_nm: list[float] | None = None
     view: ViewSpec = ViewSpec()
     captures: list[CaptureSpec] = Field(min_length=1)
-    white_reflectance: float = Field(1.0, gt=0.0, le=2.0)
+    white_reflectance: float = Field(default=1.0, gt=0.0, le=2.0)
     mask: str | None = None
     library: list[LibrarySpec] = Field(min_length=1)
     grain_size_um: GrainRange = GrainRange()
@@ -211,7 +212,7 @@ class PageConfig(StrictModel):
         if v is not None:
             if len(v) < 2 or any(not (math.isfinite(x) and x > 0) for x in v):
                 raise ValueError("wavelengths_nm must be at least 2 finite wavelengths > 0 nm")
-            if any(b <= a for a, b in zip(v, v[1:])):
+            if any(b <= a for a, b in itertools.pairwise(v)):
                 raise ValueError("wavelengths_nm must be strictly increasing")
         return v
 
@@ -275,7 +276,7 @@ def load_page_config(path: str | os.PathLike[str]) -> PageConfig:
 def _page_validation_error(e: ValidationError, file: str, lines: dict[Any, int]) -> InputError:
     """The config module's message, with the valid keys of the page schema for an unknown key."""
     err = _validation_error(e, file, lines)
-    first = sorted(e.errors(), key=lambda x: x["type"] != "extra_forbidden")[0]
+    first = min(e.errors(), key=lambda x: x["type"] != "extra_forbidden")
     if first["type"] != "extra_forbidden":
         return err
     model: Any = PageConfig
@@ -284,7 +285,10 @@ def _page_validation_error(e: ValidationError, file: str, lines: dict[Any, int])
             continue
         field = model.model_fields.get(part)
         ann = getattr(field, "annotation", None)
-        model = next((a for a in (ann, *getattr(ann, "__args__", ())) if isinstance(a, type) and issubclass(a, StrictModel)), None)
+        model = next(
+            (a for a in (ann, *getattr(ann, "__args__", ())) if isinstance(a, type) and issubclass(a, StrictModel)),
+            None,
+        )
         if model is None:
             break
     valid = f"; valid keys here are {', '.join(sorted(model.model_fields))}" if model is not None else ""

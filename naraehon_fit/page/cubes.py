@@ -25,11 +25,17 @@ __all__ = ["CubeSource", "formats", "open_cube", "register"]
 
 
 class CubeSource(Protocol):
-    """A spectral image cube on disk, read a window at a time."""
+    """A spectral image cube on disk, read a window at a time: ``file`` (its path), ``shape`` (rows, cols,
+    bands) and ``wavelengths_nm`` (nm, when the file carries them)."""
 
-    file: str
-    shape: tuple[int, int, int]
-    wavelengths_nm: np.ndarray | None
+    @property
+    def file(self) -> str: ...
+
+    @property
+    def shape(self) -> tuple[int, int, int]: ...
+
+    @property
+    def wavelengths_nm(self) -> np.ndarray | None: ...
 
     def read(self, rows: slice, cols: slice) -> np.ndarray:
         """The window ``[rows, cols]`` as float64, shape (h, w, bands)."""
@@ -68,7 +74,7 @@ def open_cube(path: pathlib.Path, fmt: str, band_axis: str = "auto") -> CubeSour
         raise
     except FileNotFoundError:
         raise InputError("file not found", file=str(path)) from None
-    except Exception as e:  # a reader's own error: a damaged or foreign file
+    except Exception as e:  # noqa: BLE001 (a reader's own error: a damaged or foreign file)
         raise InputError(f"cannot be read as {fmt}: {type(e).__name__}: {e}", file=str(path)) from None
 
 
@@ -149,10 +155,10 @@ def _open_tiff(path: pathlib.Path, band_axis: str) -> CubeSource:
 
 @register("envi")
 def _open_envi(path: pathlib.Path, band_axis: str) -> CubeSource:
-    import spectral.io.envi as envi
+    from spectral.io import envi
 
     _require(path)
-    img = envi.open(str(path))
+    img: Any = envi.open(str(path))
     mm = img.open_memmap(interleave="bip")  # (rows, cols, bands), read lazily from the file
     wl = _envi_wavelengths(img.metadata, path)
     return _ArraySource(str(path), mm, False, wl)
@@ -196,7 +202,7 @@ def _open_bands(path: pathlib.Path, band_axis: str) -> CubeSource:
     head, tail = pattern.split("{nm}", 1)
     rx = re.compile(re.escape(head) + r"([0-9]+(?:\.[0-9]+)?)" + re.escape(tail) + "$")
     found = sorted(
-        ((float(m.group(1)), f) for f in glob.glob(glob.escape(head) + "*" + glob.escape(tail)) if (m := rx.match(f)))
+        (float(m.group(1)), f) for f in glob.glob(glob.escape(head) + "*" + glob.escape(tail)) if (m := rx.match(f))
     )
     if len(found) < 2:
         raise InputError(f"{len(found)} band file(s) match the pattern: at least 2 are needed", file=pattern)

@@ -36,15 +36,17 @@ def page_summary(store: PageStore, page: PreparedPage, timings: dict[str, Any]) 
     per = []
     for i, p in enumerate(page.pigments):
         sel = pig == i
-        per.append({
-            "name": p.name,
-            "source": p.source,
-            "synthetic": p.synthetic,
-            "pixels": int(sel.sum()),
-            "median_grain_size_um": _median(d[sel]),
-            "median_grain_size_sigma_um": _median(sd[sel]),
-            "median_delta_e2000": _median(de[sel]),
-        })
+        per.append(
+            {
+                "name": p.name,
+                "source": p.source,
+                "synthetic": p.synthetic,
+                "pixels": int(sel.sum()),
+                "median_grain_size_um": _median(d[sel]),
+                "median_grain_size_sigma_um": _median(sd[sel]),
+                "median_delta_e2000": _median(de[sel]),
+            }
+        )
     n = int(fitted.sum())
     total_s = timings["prepare_s"] + timings["tiles_s"]
     return {
@@ -57,8 +59,11 @@ def page_summary(store: PageStore, page: PreparedPage, timings: dict[str, Any]) 
         "median_delta_e2000": _median(de[fitted]),
         "median_rms": _median(store.read("rms")[fitted]),
         "pixels_at_range_edge": int(store.read("at_range_edge")[fitted].sum()),
-        "timings": {**timings, "pixels_per_s": n / timings["tiles_s"] if timings["tiles_s"] > 0 else None,
-                    "total_s": total_s},
+        "timings": {
+            **timings,
+            "pixels_per_s": n / timings["tiles_s"] if timings["tiles_s"] > 0 else None,
+            "total_s": total_s,
+        },
         "attrs": {k: v for k, v in store.attrs.items() if k != "pigments"},
     }
 
@@ -122,7 +127,9 @@ def write_maps_png(store: PageStore, names: list[str], path: pathlib.Path) -> pa
     return path
 
 
-def write_outputs(store: PageStore, page: PreparedPage, timings: dict[str, Any]) -> tuple[dict[str, Any], list[pathlib.Path]]:
+def write_outputs(
+    store: PageStore, page: PreparedPage, timings: dict[str, Any]
+) -> tuple[dict[str, Any], list[pathlib.Path]]:
     """Write maps.exr, maps.png and page.json beside ``store``; returns page.json's document and the files."""
     out = store.path.parent
     summary = page_summary(store, page, timings)

@@ -119,8 +119,9 @@ def _run_local(work: TileWork, todo: list[Tile], done: Callable[[Tile, dict[str,
         done(tile, compute_tile(work, tile))
 
 
-def _run_dask(work: TileWork, todo: list[Tile], done: Callable[[Tile, dict[str, np.ndarray]], None],
-              scheduler: str) -> None:
+def _run_dask(
+    work: TileWork, todo: list[Tile], done: Callable[[Tile, dict[str, np.ndarray]], None], scheduler: str
+) -> None:
     """Each tile a task; results are written here as they complete (in any order)."""
     from naraehon_fit.page.cluster import client_for
 

@@ -144,12 +144,21 @@ def model_to_dict(model: FittedModel) -> dict[str, Any]:
 
 def model_from_dict(doc: dict[str, Any]) -> FittedModel:
     """The inverse of :func:`model_to_dict`."""
-    arrays = {k: np.asarray(doc[k], dtype=np.float64) for k in ("wavelength_nm", "sigma_a", "sigma_s_prime", "eta")}
-    scalars = {k: float(doc[k]) for k in ("m_ref", "beta", "k", "gamma", "d_ref_um")}
+
+    def arr(k: str) -> np.ndarray:
+        return np.asarray(doc[k], dtype=np.float64)
+
     cauchy = doc.get("eta_cauchy")
     return FittedModel(
-        **arrays,
-        **scalars,
+        wavelength_nm=arr("wavelength_nm"),
+        sigma_a=arr("sigma_a"),
+        sigma_s_prime=arr("sigma_s_prime"),
+        eta=arr("eta"),
+        m_ref=float(doc["m_ref"]),
+        beta=float(doc["beta"]),
+        k=float(doc["k"]),
+        gamma=float(doc["gamma"]),
+        d_ref_um=float(doc["d_ref_um"]),
         grain_law=str(doc["grain_law"]),
         normalization=doc["normalization"],
         geometry=Geometry(**doc["geometry"]),

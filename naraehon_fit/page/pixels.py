@@ -26,7 +26,6 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-
 __all__ = ["PixelFit", "fit_pixels", "pigment_rows"]
 
 
@@ -105,9 +104,14 @@ def _refine_one(y, values, slopes, log_d, p, k, steps):
         c_new, g_u, h_u = _gauss_newton(y, values, slopes, log_d, p, u_of(z_new))
         du = width * jax.nn.sigmoid(z_new) * (1.0 - jax.nn.sigmoid(z_new))
         better = c_new < c
-        keep = lambda a, b: jnp.where(better, a, b)  # noqa: E731
-        return (keep(z_new, z), keep(c_new, c), keep(g_u * du, g), keep(h_u * du * du, hz),
-                jnp.where(better, lam * 0.1, lam * 10.0 + 1.0))
+        keep = lambda a, b: jnp.where(better, a, b)
+        return (
+            keep(z_new, z),
+            keep(c_new, c),
+            keep(g_u * du, g),
+            keep(h_u * du * du, hz),
+            jnp.where(better, lam * 0.1, lam * 10.0 + 1.0),
+        )
 
     c0, g0, h0 = _gauss_newton(y, values, slopes, log_d, p, u_of(z0))
     du0 = width * jax.nn.sigmoid(z0) * (1.0 - jax.nn.sigmoid(z0))
@@ -144,7 +148,9 @@ def fit_pixels(
     k_cand = jnp.take_along_axis(k_best, cand, axis=1)
 
     def per_pixel(yi, ci, ki):
-        return jax.vmap(_refine_one, in_axes=(None, None, None, None, 0, 0, None))(yi, values, slopes, log_d, ci, ki, steps)
+        return jax.vmap(_refine_one, in_axes=(None, None, None, None, 0, 0, None))(
+            yi, values, slopes, log_d, ci, ki, steps
+        )
 
     u, c, curv = jax.vmap(per_pixel)(y, cand, k_cand)  # (N, C) each
     order = jnp.argsort(c, axis=1)

@@ -26,8 +26,8 @@ import numpy as np
 
 from naraehon_fit.errors import InputError
 from naraehon_fit.page.pigments import PagePigment, model_from_dict
-from naraehon_fit.page.store import PageStore
 from naraehon_fit.page.pixels import pigment_rows
+from naraehon_fit.page.store import PageStore
 from naraehon_fit.page.tables import build_tables, camera_geometry
 
 __all__ = ["Crop", "reflectance", "render", "render_wavelengths", "write_render"]
@@ -93,13 +93,21 @@ def reflectance(
     lo, hi = attrs["grain_size_range_um"]
     tables = build_tables(pigments, [camera_geometry(light[0], light[1], vz, va)], wl, lo, hi, attrs["grid_points"])
     rows, cols = (slice(None), slice(None)) if crop is None else crop.slices(*store.read("pigment").shape)
-    pig, u, s = store.read("pigment", rows, cols), np.log(store.read("grain_size_um", rows, cols)), store.read("scale", rows, cols)
+    pig, u, s = (
+        store.read("pigment", rows, cols),
+        np.log(store.read("grain_size_um", rows, cols)),
+        store.read("scale", rows, cols),
+    )
     ok = pig >= 0
     out = np.zeros(pig.shape + (wl.size,))
     if ok.any():
         spectra = _pixel_spectra(
-            jnp.asarray(tables.values), jnp.asarray(tables.slopes), jnp.asarray(tables.log_d),
-            jnp.asarray(pig[ok].astype(np.int32)), jnp.asarray(u[ok]), jnp.asarray(s[ok]),
+            jnp.asarray(tables.values),
+            jnp.asarray(tables.slopes),
+            jnp.asarray(tables.log_d),
+            jnp.asarray(pig[ok].astype(np.int32)),
+            jnp.asarray(u[ok]),
+            jnp.asarray(s[ok]),
         )
         out[ok] = np.asarray(spectra)
     return wl, out

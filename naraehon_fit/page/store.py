@@ -107,8 +107,9 @@ class PageStore:
         for name, (dtype, fill) in PIXEL_MAPS.items():
             group.create_array(name, shape=(rows, cols), chunks=tile, dtype=dtype, fill_value=fill)
         for name in BAND_MAPS:
-            group.create_array(name, shape=(rows, cols, bands), chunks=(*tile, bands), dtype="float64",
-                               fill_value=math.nan)
+            group.create_array(
+                name, shape=(rows, cols, bands), chunks=(*tile, bands), dtype="float64", fill_value=math.nan
+            )
         n_tiles = (-(-rows // tile[0]), -(-cols // tile[1]))
         group.create_array("tiles_done", shape=n_tiles, chunks=(1, 1), dtype="uint8", fill_value=0)
         group.attrs.update(dict(attrs))
@@ -126,7 +127,7 @@ class PageStore:
             raise InputError("no maps store here (give a map's output folder or its maps.zarr)", file=str(p))
         try:
             group = zarr.open_group(str(p), mode="r")
-        except Exception as e:
+        except Exception as e:  # noqa: BLE001 (zarr's own error for a folder that is no store)
             raise InputError(f"not a zarr store: {e}", file=str(p)) from None
         missing = [n for n in (*PIXEL_MAPS, *BAND_MAPS) if n not in group]
         if missing or "pigments" not in group.attrs:

@@ -123,15 +123,17 @@ def _raw_frames(page: SyntheticPage, rng: np.random.Generator):
 def _write_tiff(path: pathlib.Path, cube: np.ndarray) -> None:
     import tifffile
 
-    planar = {"planarconfig": "contig"} if cube.ndim == 3 else {}
+    planar = "contig" if cube.ndim == 3 else None
     write_atomic(
         path,
-        lambda tmp: tifffile.imwrite(tmp, cube, description=SYNTHETIC_NOTE, photometric="minisblack", **planar),
+        lambda tmp: tifffile.imwrite(
+            tmp, cube, description=SYNTHETIC_NOTE, photometric="minisblack", planarconfig=planar
+        ),
     )
 
 
 def _write_envi(path: pathlib.Path, cube: np.ndarray, wl: np.ndarray) -> None:
-    import spectral.io.envi as envi
+    from spectral.io import envi
 
     meta = {"wavelength": [f"{w:g}" for w in wl], "wavelength units": "nm", "description": SYNTHETIC_NOTE}
     envi.save_image(str(path), cube, metadata=meta, force=True, interleave="bil", ext=".img")
@@ -150,7 +152,12 @@ def _write_exr(path: pathlib.Path, cube: np.ndarray, wl: np.ndarray) -> None:
     write_atomic(path, lambda tmp: OpenEXR.File(header, chans).write(tmp))
 
 
-_NAMES = {"tiff": "{kind}_{j}.tif", "envi": "{kind}_{j}.hdr", "bands": "{kind}_{j}_b{{nm}}.tif", "exr": "{kind}_{j}.exr"}
+_NAMES = {
+    "tiff": "{kind}_{j}.tif",
+    "envi": "{kind}_{j}.hdr",
+    "bands": "{kind}_{j}_b{{nm}}.tif",
+    "exr": "{kind}_{j}.exr",
+}
 
 
 def _write_cube(fmt: str, path: pathlib.Path, cube: np.ndarray, wl: np.ndarray) -> None:
@@ -175,8 +182,13 @@ def _config_text(page: SyntheticPage, fmt: str, names: list[tuple[str, str, str]
         "captures:",
     ]
     for (az, el), (cap, white, dark) in zip(page.lights, names):
-        lines += [f"  - file: {cap}", f"    format: {fmt}", f"    light: {{azimuth_deg: {az:g}, elevation_deg: {el:g}}}",
-                  f"    white: {white}", f"    dark: {dark}"]
+        lines += [
+            f"  - file: {cap}",
+            f"    format: {fmt}",
+            f"    light: {{azimuth_deg: {az:g}, elevation_deg: {el:g}}}",
+            f"    white: {white}",
+            f"    dark: {dark}",
+        ]
     lines.append("library:")
     lines += [f"  - synthetic: {n}" for n in page.names]
     lines += ["grain_size_um: {min: 2, max: 300}", "chunk: {rows: 32, cols: 32}", "output: out"]
@@ -197,18 +209,25 @@ def write_page(out: str | pathlib.Path, page: SyntheticPage, fmt: str = "tiff") 
         names.append(trio)
     _write_tiff(out / "mask.tif", page.mask.astype(np.uint8))
     np.savez_compressed(
-        out / "truth.npz", note=SYNTHETIC_NOTE, pigment=page.pigment, grain_size_um=page.grain_size_um,
-        scale=page.scale, mask=page.mask, names=np.array(page.names), wavelength_nm=page.wavelength_nm,
-        lights=np.array(page.lights), noise=page.noise, seed=page.seed, reflectance=page.reflectance,
+        out / "truth.npz",
+        note=SYNTHETIC_NOTE,
+        pigment=page.pigment,
+        grain_size_um=page.grain_size_um,
+        scale=page.scale,
+        mask=page.mask,
+        names=np.array(page.names),
+        wavelength_nm=page.wavelength_nm,
+        lights=np.array(page.lights),
+        noise=page.noise,
+        seed=page.seed,
+        reflectance=page.reflectance,
     )
     write_text_atomic(out / "README.md", _readme(page, fmt))
     return write_text_atomic(out / "page.yaml", _config_text(page, fmt, names))
 
 
 def _readme(page: SyntheticPage, fmt: str) -> str:
-    from naraehon_fit.page import synthetic
-
-    doc = (synthetic.__doc__ or "").split("How it is made", 1)[-1]
+    doc = (__doc__ or "").split("How it is made", 1)[-1]
     rows, cols = page.mask.shape
     return (
         f"# SYNTHETIC page ({rows} x {cols} pixels, {len(page.lights)} lights, {page.wavelength_nm.size} bands)\n\n"

@@ -25,8 +25,9 @@ from naraehon_fit.physics.pigment import law_coefficients, predict_spectrum
 __all__ = ["PageTables", "build_tables", "camera_geometry", "hermite", "pigment_spectra"]
 
 
-def camera_geometry(light_azimuth_deg: float, light_elevation_deg: float, view_zenith_deg: float = 0.0,
-                    view_azimuth_deg: float = 0.0) -> Geometry:
+def camera_geometry(
+    light_azimuth_deg: float, light_elevation_deg: float, view_zenith_deg: float = 0.0, view_azimuth_deg: float = 0.0
+) -> Geometry:
     """The :class:`Geometry` of a camera pixel: a distant light (wide illumination, so the dipole's total) at
     elevation ``light_elevation_deg`` above the page, and the camera at ``view_zenith_deg`` from the normal.
     Geometry's azimuth is the view's minus the light's (180 = the mirror direction)."""

@@ -19,7 +19,7 @@ import numpy as np
 
 from naraehon_fit.page.captures import CaptureSet, open_captures
 from naraehon_fit.page.config import PageConfig
-from naraehon_fit.page.pixels import PixelFit, fit_pixels, pigment_rows
+from naraehon_fit.page.pixels import fit_pixels, pigment_rows
 from naraehon_fit.page.store import BAND_MAPS, PIXEL_MAPS
 from naraehon_fit.page.tables import PageTables
 
@@ -83,9 +83,9 @@ def _mesh() -> jax.sharding.Mesh:
     return jax.sharding.Mesh(np.array(jax.devices()), ("pixels",))
 
 
-def _fit(y: np.ndarray, work: TileWork) -> tuple[PixelFit, np.ndarray]:
+def _fit(y: np.ndarray, work: TileWork) -> tuple[dict[str, np.ndarray], np.ndarray]:
     """Fit rows of ``y`` (n, J), padded to the tile size (and split over the devices when there are several);
-    returns the fit and the fitted spectra (n, J)."""
+    returns the fit (:class:`PixelFit`'s fields as arrays of n) and the fitted spectra (n, J)."""
     n = y.shape[0]
     n_dev = jax.device_count()
     size = -(-max(work.pad_to, n) // n_dev) * n_dev
@@ -100,8 +100,8 @@ def _fit(y: np.ndarray, work: TileWork) -> tuple[PixelFit, np.ndarray]:
         yj, values, slopes, log_d, noise, steps=work.config.fit.newton_steps, candidates=work.config.fit.candidates
     )
     spectra = _model_spectra(values, slopes, log_d, fit.pigment, fit.log_d, fit.scale)
-    fit = PixelFit(*(np.asarray(f)[:n] for f in fit))
-    return fit, np.asarray(spectra)[:n]
+    fields = {k: np.asarray(v)[:n] for k, v in fit._asdict().items()}
+    return fields, np.asarray(spectra)[:n]
 
 
 @jax.jit
@@ -128,20 +128,20 @@ def _delta_e(wl: np.ndarray, data: np.ndarray, model: np.ndarray, n_lights: int)
     return np.mean(np.stack(de), axis=0)
 
 
-def _derived(fit: PixelFit, tables: PageTables) -> dict[str, np.ndarray]:
-    p, u = fit.pigment, fit.log_d
+def _derived(fit: dict[str, np.ndarray], tables: PageTables) -> dict[str, np.ndarray]:
+    p, u = fit["pigment"], fit["log_d"]
     d = np.exp(u)
-    sigma = np.where(np.isfinite(fit.log_d_sigma), d * fit.log_d_sigma, np.nan)
+    sigma = np.where(np.isfinite(fit["log_d_sigma"]), d * fit["log_d_sigma"], np.nan)
     return {
         "pigment": p.astype(np.int16),
-        "runner_up": fit.runner_up.astype(np.int16),
-        "cost": fit.cost,
-        "runner_up_cost": fit.runner_up_cost,
+        "runner_up": fit["runner_up"].astype(np.int16),
+        "cost": fit["cost"],
+        "runner_up_cost": fit["runner_up_cost"],
         "grain_size_um": d,
         "grain_size_sigma_um": sigma,
-        "scale": fit.scale,
+        "scale": fit["scale"],
         "roughness_m": _log_linear(tables.roughness[p], tables.log_d, u),
-        "at_range_edge": fit.at_range_edge.astype(np.uint8),
+        "at_range_edge": fit["at_range_edge"].astype(np.uint8),
         "sigma_a": _log_linear(tables.sigma_a[p], tables.log_d, u),
         "sigma_s_prime": _log_linear(tables.sigma_s_prime[p], tables.log_d, u),
         "eta": tables.eta[p],
@@ -161,7 +161,7 @@ def compute_tile(work: TileWork, tile: Tile) -> dict[str, np.ndarray]:
     y = refl.reshape(h * w, n_l * b)[idx]
     fit, model = _fit(y, work)
     values: dict[str, Any] = _derived(fit, work.tables)
-    values["rms"] = np.sqrt(np.maximum(fit.cost, 0.0) / y.shape[1])
+    values["rms"] = np.sqrt(np.maximum(fit["cost"], 0.0) / y.shape[1])
     values["delta_e2000"] = _delta_e(caps.wavelength_nm, y, model, n_l)
     r, c = np.unravel_index(idx, (h, w))
     for name, v in values.items():

@@ -35,8 +35,7 @@ def test_pigment_and_grain_size_are_recovered(mapped, synthetic_page):
 
 def test_maps_reproduce_the_captures_within_the_noise(mapped, synthetic_page):
     """The relative residual of each capture against the maps' prediction has the noise's std (1%)."""
-    result, _ = mapped
-    store = PageStore.open(result.store)
+    store = PageStore.open(mapped[0].store)
     m = synthetic_page.mask
     ratios = []
     for j, light in enumerate(synthetic_page.lights):
@@ -48,8 +47,7 @@ def test_maps_reproduce_the_captures_within_the_noise(mapped, synthetic_page):
 
 
 def test_outputs_are_written_and_consistent(mapped, synthetic_page):
-    result, folder = mapped
-    out = folder / "out"
+    out = mapped[1] / "out"
     assert {p.name for p in out.iterdir()} == {"maps.zarr", "maps.exr", "maps.png", "page.json"}
     doc = json.loads((out / "page.json").read_text())
     assert doc["pixels_fitted"] == int(synthetic_page.mask.sum())
@@ -125,7 +123,9 @@ def test_sharded_over_two_host_devices_gives_the_same_maps(page_dir, mapped, tmp
         f"map_page(load_page_config({str(tmp_path / 'page.yaml')!r}))"
     )
     env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2", "JAX_PLATFORMS": "cpu"}
-    proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=600)
+    proc = subprocess.run(
+        check=False, args=[sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=600
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     a, b = PageStore.open(tmp_path / "out"), PageStore.open(mapped[0].store)
     assert np.array_equal(a.read("pigment"), b.read("pigment"))

@@ -44,8 +44,11 @@ def test_camera_geometry_is_the_light_and_view_it_names():
 @pytest.mark.parametrize("d", [2.9, 17.3, 151.0])
 def test_hermite_table_matches_the_model_between_nodes(tables, pigments, geometries, d):
     for i, p in enumerate(pigments):
-        r = np.asarray(hermite(*(jnp.asarray(a) for a in (tables.values[i], tables.slopes[i], tables.log_d)),
-                               jnp.asarray(np.log(d))))
+        r = np.asarray(
+            hermite(
+                *(jnp.asarray(a) for a in (tables.values[i], tables.slopes[i], tables.log_d)), jnp.asarray(np.log(d))
+            )
+        )
         direct = _direct(p, geometries, d)
         assert np.max(np.abs(r / direct - 1)) < 1e-6  # 64 nodes over a factor 150: Δu = 0.08
 
@@ -93,7 +96,7 @@ def test_stated_sigma_is_calibrated_on_noisy_pixels(tables, pigments, geometries
 
 
 def test_float32_gives_the_same_answer(tables, pigments, geometries):
-    y, idx, d, _ = _pixels(pigments, geometries, 40, 0.003, 2)
+    y, *_ = _pixels(pigments, geometries, 40, 0.003, 2)
     f64, f32 = _fit(y, tables), _fit(y, tables, dtype=np.float32)
     assert np.asarray(f32.log_d).dtype == np.float32
     assert np.array_equal(np.asarray(f32.pigment), np.asarray(f64.pigment))

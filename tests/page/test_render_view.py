@@ -60,22 +60,50 @@ def test_render_wavelengths_stay_in_the_visible_and_the_fits():
 
 def test_command_line_synth_map_render(tmp_path):
     page = tmp_path / "p"
-    out = subprocess.run([*CLI, "synth-page", "--out", str(page), "--rows", "16", "--cols", "20"],
-                         capture_output=True, text=True, timeout=300)
+    out = subprocess.run(
+        check=False,
+        args=[*CLI, "synth-page", "--out", str(page), "--rows", "16", "--cols", "20"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert out.returncode == 0, out.stderr
     cfg = pathlib.Path(out.stdout.strip())
-    run = subprocess.run([*CLI, "map", "--config", str(cfg), "--quiet"], capture_output=True, text=True, timeout=600)
+    run = subprocess.run(
+        check=False, args=[*CLI, "map", "--config", str(cfg), "--quiet"], capture_output=True, text=True, timeout=600
+    )
     assert run.returncode == 0, run.stderr
     maps = page / "out"
-    r = subprocess.run([*CLI, "render", "--maps", str(maps), "--light", "30,40", "--scale", "2", "--out",
-                        str(tmp_path / "relit")], capture_output=True, text=True, timeout=300)
+    r = subprocess.run(
+        check=False,
+        args=[
+            *CLI,
+            "render",
+            "--maps",
+            str(maps),
+            "--light",
+            "30,40",
+            "--scale",
+            "2",
+            "--out",
+            str(tmp_path / "relit"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert r.returncode == 0, r.stderr
     from naraehon_fit.outputs.exr import read_exr
 
     _, chans = read_exr(str(tmp_path / "relit.exr"))
     assert chans["RGB"].shape == (32, 40, 3) and (tmp_path / "relit.png").stat().st_size > 100
-    bad = subprocess.run([*CLI, "render", "--maps", str(maps), "--light", "30", "--out", str(tmp_path / "x")],
-                         capture_output=True, text=True, timeout=300)
+    bad = subprocess.run(
+        check=False,
+        args=[*CLI, "render", "--maps", str(maps), "--light", "30", "--out", str(tmp_path / "x")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert bad.returncode == 2 and "--light '30': give 2 comma-separated numbers" in bad.stderr
     assert not (tmp_path / "x.png").exists()
 
@@ -84,7 +112,9 @@ def test_map_command_names_a_bad_key_and_writes_nothing(tmp_path, page_dir):
     shutil.copytree(page_dir, tmp_path, dirs_exist_ok=True)
     cfg = tmp_path / "page.yaml"
     cfg.write_text(cfg.read_text().replace("mask: mask.tif", "mask: mask.tif\nmaks: 1"))
-    run = subprocess.run([*CLI, "map", "--config", str(cfg)], capture_output=True, text=True, timeout=300)
+    run = subprocess.run(
+        check=False, args=[*CLI, "map", "--config", str(cfg)], capture_output=True, text=True, timeout=300
+    )
     assert run.returncode == 2
     assert "page.yaml:7, key 'maks': unknown key; valid keys here are" in run.stderr and "mask" in run.stderr
     assert not (tmp_path / "out").exists()
@@ -107,8 +137,15 @@ def browser():
     from selenium.webdriver.chrome.service import Service
 
     opts = webdriver.ChromeOptions()
-    for a in ("--headless=new", "--no-sandbox", "--disable-dev-shm-usage", "--use-angle=swiftshader",
-              "--enable-unsafe-swiftshader", "--force-device-scale-factor=1", "--window-size=1000,800"):
+    for a in (
+        "--headless=new",
+        "--no-sandbox",
+        "--disable-dev-shm-usage",
+        "--use-angle=swiftshader",
+        "--enable-unsafe-swiftshader",
+        "--force-device-scale-factor=1",
+        "--window-size=1000,800",
+    ):
         opts.add_argument(a)
     opts.binary_location = str(CHROMIUM)
     driver = webdriver.Chrome(service=Service(str(DRIVER)), options=opts)
