@@ -91,6 +91,13 @@ REGISTRY: tuple[Module, ...] = (
     ),
     Module("export", "export", "benchmarks.bench_export"),
     Module(
+        "page",
+        "whole pages: throughput, memory, viewer (issue 17 §4)",
+        "benchmarks.bench_page",
+        timeout_s=3600.0,
+        default=False,
+    ),
+    Module(
         "recovery",
         "recovery",
         "benchmarks.recovery",

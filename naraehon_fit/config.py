@@ -23,7 +23,6 @@ import typing
 from typing import Any, Literal
 
 import numpy as np
-import yaml
 from pydantic import BaseModel, Field, PrivateAttr, ValidationError, field_validator
 
 from naraehon_fit.errors import InputError
@@ -36,7 +35,7 @@ from naraehon_fit.spectra.counts import CountsNoise
 from naraehon_fit.spectra.measurement import Measurement
 from naraehon_fit.spectra.readers import FORMATS, read_measurement
 from naraehon_fit.strict import StrictModel
-from naraehon_fit.yamlio import key_path, load_yaml
+from naraehon_fit.yamlio import key_path, load_yaml, node_lines
 
 __all__ = ["ENV_DATA_ROOT", "Config", "GeometrySpec", "MeasurementEntry", "NoiseSpec", "load_config"]
 
@@ -299,22 +298,6 @@ class Config(StrictModel):
         return sample
 
 
-def _node_lines(node, prefix=()) -> dict:
-    """Map key paths (tuples) of a composed YAML node tree to 1-based line numbers."""
-    out = {prefix: node.start_mark.line + 1}
-    if isinstance(node, yaml.MappingNode):
-        for k, v in node.value:
-            key = k.value
-            out[prefix + (key,)] = k.start_mark.line + 1
-            for kk, ll in _node_lines(v, prefix + (key,)).items():
-                if kk != prefix + (key,):
-                    out[kk] = ll
-    elif isinstance(node, yaml.SequenceNode):
-        for i, v in enumerate(node.value):
-            out.update(_node_lines(v, prefix + (i,)))
-    return out
-
-
 def load_config(path: str | os.PathLike, data_root: str | os.PathLike | None = None) -> Config:
     """Read and validate a config file.
 
@@ -353,7 +336,7 @@ def _parse_yaml(raw: bytes, file: str) -> tuple[dict, dict]:
     data, node = load_yaml(text, file)
     if not isinstance(data, dict):
         raise InputError("a config must be a YAML mapping (key: value)", file=file)
-    return data, (_node_lines(node) if node is not None else {})
+    return data, (node_lines(node) if node is not None else {})
 
 
 def _validation_error(e: ValidationError, file: str, lines: dict) -> InputError:

@@ -22,7 +22,7 @@ import yaml
 
 from naraehon_fit.errors import InputError
 
-__all__ = ["MAX_DEPTH", "MAX_NODES", "key_path", "load_yaml"]
+__all__ = ["MAX_DEPTH", "MAX_NODES", "key_path", "load_yaml", "node_lines"]
 
 #: the most nodes (scalars, sequences, mappings) a document may have with its aliases expanded.
 MAX_NODES = 100_000
@@ -172,3 +172,19 @@ class _Checker:
 def _name(key: yaml.Node) -> str:
     """A mapping key as the key path writes it: a scalar's text as written."""
     return key.value if isinstance(key, yaml.ScalarNode) else "<complex key>"
+
+
+def node_lines(node: yaml.Node, prefix: tuple = ()) -> dict:
+    """The 1-based line of every key path (a tuple of keys and indices) in a composed YAML node tree."""
+    out = {prefix: node.start_mark.line + 1}
+    if isinstance(node, yaml.MappingNode):
+        for k, v in node.value:
+            key = k.value
+            out[prefix + (key,)] = k.start_mark.line + 1
+            for kk, ll in node_lines(v, prefix + (key,)).items():
+                if kk != prefix + (key,):
+                    out[kk] = ll
+    elif isinstance(node, yaml.SequenceNode):
+        for i, v in enumerate(node.value):
+            out.update(node_lines(v, prefix + (i,)))
+    return out

@@ -34,11 +34,10 @@ from typing import Any, Literal
 
 from pydantic import Field, PrivateAttr, ValidationError, field_validator, model_validator
 
-from naraehon_fit.config import _node_lines, _validation_error  # pyright: ignore[reportPrivateUsage]
 from naraehon_fit.errors import InputError
 from naraehon_fit.files import read_input, sha256_bytes
 from naraehon_fit.strict import StrictModel
-from naraehon_fit.yamlio import load_yaml
+from naraehon_fit.yamlio import key_path, load_yaml, node_lines
 
 __all__ = [
     "CaptureSpec",
@@ -262,7 +261,7 @@ def load_page_config(path: str | os.PathLike[str]) -> PageConfig:
     data, node = load_yaml(text, str(path))
     if not isinstance(data, dict):
         raise InputError("a page config must be a YAML mapping (key: value)", file=str(path))
-    lines = _node_lines(node) if node is not None else {}
+    lines = node_lines(node) if node is not None else {}
     try:
         cfg = PageConfig.model_validate(data)
     except ValidationError as e:
@@ -274,24 +273,31 @@ def load_page_config(path: str | os.PathLike[str]) -> PageConfig:
 
 
 def _page_validation_error(e: ValidationError, file: str, lines: dict[Any, int]) -> InputError:
-    """The config module's message, with the valid keys of the page schema for an unknown key."""
-    err = _validation_error(e, file, lines)
+    """The first problem pydantic found (unknown keys first), with its key path, line, and for an unknown key the
+    valid keys at that place."""
     first = min(e.errors(), key=lambda x: x["type"] != "extra_forbidden")
-    if first["type"] != "extra_forbidden":
-        return err
-    model: Any = PageConfig
-    for part in first["loc"][:-1]:
-        if isinstance(part, int):
-            continue
-        field = model.model_fields.get(part)
-        ann = getattr(field, "annotation", None)
-        model = next(
-            (a for a in (ann, *getattr(ann, "__args__", ())) if isinstance(a, type) and issubclass(a, StrictModel)),
-            None,
-        )
-        if model is None:
-            break
-    valid = f"; valid keys here are {', '.join(sorted(model.model_fields))}" if model is not None else ""
     loc = tuple(first["loc"])
     line = next((lines[loc[:n]] for n in range(len(loc), 0, -1) if loc[:n] in lines), None)
-    return InputError("unknown key" + valid, file=file, line=line, key=err.key)
+    if first["type"] == "extra_forbidden":
+        model = _model_at(loc[:-1])
+        msg = "unknown key" + (f"; valid keys here are {', '.join(sorted(model.model_fields))}" if model else "")
+    else:
+        msg = first["msg"] + (f" (got {first['input']!r})" if "input" in first and first["type"] != "missing" else "")
+    more = len(e.errors()) - 1
+    if more:
+        msg += f" (and {more} more problem{'s' if more > 1 else ''})"
+    return InputError(msg, file=file, line=line, key=key_path(loc))
+
+
+def _model_at(parent: tuple[Any, ...]) -> type[StrictModel] | None:
+    """The config model of the mapping at key path ``parent`` (None where it is not one)."""
+    model: Any = PageConfig
+    for part in parent:
+        if isinstance(part, int):
+            continue
+        ann = getattr(model.model_fields.get(part), "annotation", None)
+        args = (ann, *getattr(ann, "__args__", ()))
+        model = next((a for a in args if isinstance(a, type) and issubclass(a, StrictModel)), None)
+        if model is None:
+            return None
+    return model
