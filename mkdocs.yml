@@ -12,6 +12,7 @@ nav:
   - Home: index.md
   - The model: model.md
   - User guide: user-guide.md
+  - Whole pages: pages.md
   - Architecture: architecture.md
   - API reference:
       - naraehon_fit: reference/naraehon_fit.md
@@ -20,6 +21,7 @@ nav:
       - naraehon_fit.physics.grains: reference/grains.md
       - naraehon_fit.physics.transport: reference/transport.md
       - naraehon_fit.library: reference/library.md
+      - naraehon_fit.page: reference/page.md
 markdown_extensions:
   - tables
   - admonition

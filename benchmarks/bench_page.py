@@ -33,8 +33,10 @@ import time
 import numpy as np
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
-EXTRA = ("  - {synthetic: gunjo-artificial, name: gunjo-artificial-b}\n"
-         "  - {synthetic: rokusho-natural, name: rokusho-natural-b}\n")
+EXTRA = (
+    "  - {synthetic: gunjo-artificial, name: gunjo-artificial-b}\n"
+    "  - {synthetic: rokusho-natural, name: rokusho-natural-b}\n"
+)
 
 
 def _page(folder: pathlib.Path, size: int, *, six: bool, tile: int = 128) -> pathlib.Path:
@@ -101,8 +103,14 @@ def _tile_frames(src: pathlib.Path, dst: pathlib.Path, k: int) -> pathlib.Path:
         a = tifffile.imread(f)
         shape = (a.shape[0] * k, a.shape[1] * k) + a.shape[2:]
         with tifffile.TiffWriter(dst / f.name, bigtiff=True) as w:
-            w.write(_tiles_of(a, k), shape=shape, dtype=a.dtype, tile=(a.shape[0] // 4, a.shape[1] // 4),
-                    photometric="minisblack", planarconfig="contig" if a.ndim == 3 else None)
+            w.write(
+                _tiles_of(a, k),
+                shape=shape,
+                dtype=a.dtype,
+                tile=(a.shape[0] // 4, a.shape[1] // 4),
+                photometric="minisblack",
+                planarconfig="contig" if a.ndim == 3 else None,
+            )
     for name in ("page.yaml", "truth.npz", "README.md"):
         if (src / name).exists():
             shutil.copy(src / name, dst / name)
@@ -124,7 +132,9 @@ def _peak_rss_mib(cmd: list[str]) -> tuple[float, float]:
     _, status, usage = os.wait4(proc.pid, 0)
     proc.returncode = os.waitstatus_to_exitcode(status)
     if proc.returncode != 0:
-        raise RuntimeError(f"{cmd} exited {proc.returncode}: {proc.stderr.read().decode()[-2000:] if proc.stderr else ''}")
+        raise RuntimeError(
+            f"{cmd} exited {proc.returncode}: {proc.stderr.read().decode()[-2000:] if proc.stderr else ''}"
+        )
     return usage.ru_maxrss / 1024.0, time.perf_counter() - t
 
 
@@ -138,8 +148,9 @@ def memory(folder: pathlib.Path, sizes_mp: list[int]) -> list[str]:
         if k > 1:
             _page(cfg.parent, 1024 * k, six=True)
             cfg = cfg.parent / "page6.yaml"
-        rss, wall = _peak_rss_mib([sys.executable, "-m", "naraehon_fit.cli.main", "map", "--config", str(cfg),
-                                   "--quiet", "--restart"])
+        rss, wall = _peak_rss_mib(
+            [sys.executable, "-m", "naraehon_fit.cli.main", "map", "--config", str(cfg), "--quiet", "--restart"]
+        )
         rows.append(f"| {1024 * k} x {1024 * k} | {(1024 * k) ** 2:,} | {rss:,.0f} | {wall:.0f} |")
     return ["Peak resident memory of `fit-pigment map` (a child process, `ru_maxrss`; target <= 2 GB):", "", *rows]
 
@@ -169,8 +180,15 @@ def viewer_fps(folder: pathlib.Path, runs: int, side: int = 2048) -> list[str]:
     from selenium.webdriver.chrome.service import Service
 
     opts = webdriver.ChromeOptions()
-    for a in ("--headless=new", "--no-sandbox", "--disable-dev-shm-usage", "--use-angle=swiftshader",
-              "--enable-unsafe-swiftshader", "--force-device-scale-factor=1", f"--window-size={side + 300},{side + 50}"):
+    for a in (
+        "--headless=new",
+        "--no-sandbox",
+        "--disable-dev-shm-usage",
+        "--use-angle=swiftshader",
+        "--enable-unsafe-swiftshader",
+        "--force-device-scale-factor=1",
+        f"--window-size={side + 300},{side + 50}",
+    ):
         opts.add_argument(a)
     opts.binary_location = chromium
     d = webdriver.Chrome(service=Service(driver), options=opts)
@@ -180,8 +198,10 @@ def viewer_fps(folder: pathlib.Path, runs: int, side: int = 2048) -> list[str]:
             if d.execute_script("return document.getElementById('status').textContent"):
                 break
             time.sleep(0.1)
-        fps = [float(d.execute_async_script("window.viewer.measureFps(3000).then(arguments[arguments.length-1])"))
-               for _ in range(runs)]
+        fps = [
+            float(d.execute_async_script("window.viewer.measureFps(3000).then(arguments[arguments.length-1])"))
+            for _ in range(runs)
+        ]
         version = d.capabilities.get("browserVersion", "?")
     finally:
         d.quit()
