@@ -88,8 +88,10 @@ def throughput(folder: pathlib.Path, size: int, runs: int) -> list[str]:
         f"| accuracy: median grain-size error | {err:.4f} (target <= 0.10) |",
         f"| in-process, 6 entries: pixels/s, median [range] of {runs} | {_stats(rate)} (target >= 20,000) |",
         f"| tabulation per page (prepare_s), median of {runs} | {statistics.median(prep):.1f} s |",
-        f"| Dask local:2 (2 worker processes), pixels/s of {len(dask_rate)} (cluster start and each worker's "
-        f"compile included) | {_stats(dask_rate)} |",
+        (
+            f"| Dask local:2 (2 worker processes), pixels/s of {len(dask_rate)} (cluster start and each worker's "
+            f"compile included) | {_stats(dask_rate)} |"
+        ),
         f"| a 2000 x 3000 page at the in-process median | {6e6 / statistics.median(rate) / 60:.1f} min |",
     ]
 
@@ -143,7 +145,7 @@ def memory(folder: pathlib.Path, sizes_mp: list[int]) -> list[str]:
     _page(base, 1024, six=True)
     rows = ["| page | pixels | peak RSS (MiB) | wall (s) |", "|---|---|---|---|"]
     for mp in sizes_mp:
-        k = int(round(mp**0.5))
+        k = round(mp**0.5)
         cfg = base / "page6.yaml" if k == 1 else _tile_frames(base, folder / f"mp{mp}", k)
         if k > 1:
             _page(cfg.parent, 1024 * k, six=True)
@@ -206,11 +208,15 @@ def viewer_fps(folder: pathlib.Path, runs: int, side: int = 2048) -> list[str]:
     finally:
         d.quit()
     return [
-        f"Viewer: a {side} x {side} map, page of {html.stat().st_size / 1e6:.1f} MB written in {build_s:.1f} s; "
-        f"Chromium {version} headless, WebGL2 on SwiftShader (CPU).",
+        (
+            f"Viewer: a {side} x {side} map, page of {html.stat().st_size / 1e6:.1f} MB written in {build_s:.1f} s; "
+            f"Chromium {version} headless, WebGL2 on SwiftShader (CPU)."
+        ),
         "",
-        f"Frames per second while the light moves, median [range] of {runs} x 3 s: "
-        f"**{statistics.median(fps):.1f}** [{min(fps):.1f}-{max(fps):.1f}] (target >= 30).",
+        (
+            f"Frames per second while the light moves, median [range] of {runs} x 3 s: "
+            f"**{statistics.median(fps):.1f}** [{min(fps):.1f}-{max(fps):.1f}] (target >= 30)."
+        ),
     ]
 
 
