@@ -225,6 +225,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--size", type=int, default=512)
     ap.add_argument("--memory-mp", default="1,16", help="page sizes of the memory table, megapixels (squares)")
+    ap.add_argument("--parts", default="throughput,memory,viewer", help="which parts to run (comma-separated)")
     ap.add_argument("--smoke", action="store_true", help="a 64 x 64 page, one run, no memory table: NOT figures")
     args = ap.parse_args(argv)
     if args.smoke:
@@ -234,13 +235,14 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix="bench_page_") as tmp:
         folder = pathlib.Path(tmp)
         lines = [f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores.", ""]
-        lines += throughput(folder, args.size, args.runs)
-        lines.append("")
+        parts = set(args.parts.split(","))
+        if parts & {"throughput", "viewer"}:
+            lines += [*throughput(folder, args.size, args.runs), ""]
         sizes = [int(x) for x in args.memory_mp.split(",") if x.strip()]
-        if sizes:
-            lines += memory(folder, sizes)
-            lines.append("")
-        lines += viewer_fps(folder, args.runs, 256 if args.smoke else 2048)
+        if sizes and "memory" in parts:
+            lines += [*memory(folder, sizes), ""]
+        if "viewer" in parts:
+            lines += viewer_fps(folder, args.runs, 256 if args.smoke else 2048)
     print("\n".join(lines))
     return 0
 

@@ -120,8 +120,9 @@ class _ArraySource:
 
 
 class _TiffArray:
-    """The first series of a TIFF as a lazily read array: each window read opens the file, reads only the strips
-    or tiles it needs (zarr over the TIFF) and closes it again, so no file stays open between reads."""
+    """The first series of a TIFF as a lazily read array. An uncompressed, contiguous series is memory-mapped
+    (a window reads only its own bytes); otherwise each window read opens the file, decodes only the strips or
+    tiles it needs (zarr over the TIFF) and closes it again. No file stays open between reads."""
 
     def __init__(self, path: pathlib.Path):
         import tifffile
@@ -133,12 +134,17 @@ class _TiffArray:
                 raise InputError("a TIFF with no image", file=str(path))
             self.shape = tuple(int(n) for n in tf.series[0].shape)
             self.axes = str(tf.series[0].axes)
+            self.contiguous = tf.series[0].dataoffset is not None
         self.ndim = len(self.shape)
 
     def __getitem__(self, key: Any) -> np.ndarray:
         import tifffile
         import zarr
 
+        if self.contiguous:
+            # a copy of the window; the map is released when ``mm`` goes out of scope here
+            mm = tifffile.memmap(self.path, mode="r")
+            return np.array(mm[key])
         with tifffile.TiffFile(self.path) as tf, tf.series[0].aszarr() as store:
             return np.asarray(zarr.open_array(store, mode="r")[key])
 

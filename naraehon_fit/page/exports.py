@@ -21,6 +21,8 @@ __all__ = ["PIGMENT_COLOURS", "write_maps_exr", "write_maps_png", "write_outputs
 
 #: the categorical colours of the pigment map (matplotlib's tab10), by pigment index
 PIGMENT_COLOURS = "tab10"
+#: the most map pixels along a side of maps.png (larger maps are shown with a stride, said in the title)
+FIGURE_PIXELS = 1000
 
 
 def _median(v: np.ndarray) -> float | None:
@@ -29,10 +31,15 @@ def _median(v: np.ndarray) -> float | None:
 
 
 def page_summary(store: PageStore, page: PreparedPage, timings: dict[str, Any]) -> dict[str, Any]:
-    """page.json's document: per pigment its pixel count and median grain size, σ and ΔE; the whole page's."""
+    """page.json's document: per pigment its pixel count and median grain size, σ and ΔE; the whole page's.
+    (Maps are read as float32, for memory: the medians are exact to float32's 7 digits.)"""
     pig = store.read("pigment")
-    d, sd, de = store.read("grain_size_um"), store.read("grain_size_sigma_um"), store.read("delta_e2000")
     fitted = pig >= 0
+
+    def values(name: str) -> np.ndarray:
+        return np.asarray(store.group[name][...], dtype=np.float32)
+
+    d, sd, de = values("grain_size_um"), values("grain_size_sigma_um"), values("delta_e2000")
     per = []
     for i, p in enumerate(page.pigments):
         sel = pig == i
@@ -47,6 +54,7 @@ def page_summary(store: PageStore, page: PreparedPage, timings: dict[str, Any]) 
                 "median_delta_e2000": _median(de[sel]),
             }
         )
+    del d, sd
     n = int(fitted.sum())
     total_s = timings["prepare_s"] + timings["tiles_s"]
     return {
@@ -57,8 +65,8 @@ def page_summary(store: PageStore, page: PreparedPage, timings: dict[str, Any]) 
         "pixels_fitted": n,
         "pigments": per,
         "median_delta_e2000": _median(de[fitted]),
-        "median_rms": _median(store.read("rms")[fitted]),
-        "pixels_at_range_edge": int(store.read("at_range_edge")[fitted].sum()),
+        "median_rms": _median(values("rms")[fitted]),
+        "pixels_at_range_edge": int(np.count_nonzero(store.read("at_range_edge")[fitted])),
         "timings": {
             **timings,
             "pixels_per_s": n / timings["tiles_s"] if timings["tiles_s"] > 0 else None,
@@ -73,7 +81,7 @@ def write_maps_exr(store: PageStore, path: pathlib.Path) -> pathlib.Path:
     wavelengths in the header (``pigments``, ``wavelength_nm``, JSON strings)."""
     import OpenEXR
 
-    chans = {n: np.ascontiguousarray(store.read(n), dtype=np.float32) for n in PIXEL_MAPS}
+    chans = {n: np.asarray(store.group[n][...], dtype=np.float32) for n in PIXEL_MAPS}
     attrs = store.attrs
     header = {
         "compression": OpenEXR.ZIP_COMPRESSION,
@@ -95,18 +103,22 @@ def write_maps_png(store: PageStore, names: list[str], path: pathlib.Path) -> pa
     from matplotlib.colors import ListedColormap, LogNorm
     from matplotlib.patches import Patch
 
-    pig = store.read("pigment").astype(float)
+    # a figure shows at most ~1000 pixels a side: larger maps are read with a stride
+    shape = store.group["pigment"].shape
+    step = max(1, -(-max(shape) // FIGURE_PIXELS))
+    win = (slice(None, None, step), slice(None, None, step))
+    pig = np.asarray(store.group["pigment"][win], dtype=np.float32)
     pig[pig < 0] = np.nan
-    d = store.read("grain_size_um")
-    rel = store.read("grain_size_sigma_um") / d
-    de = store.read("delta_e2000")
+    d = np.asarray(store.group["grain_size_um"][win], dtype=np.float32)
+    rel = np.asarray(store.group["grain_size_sigma_um"][win], dtype=np.float32) / d
+    de = np.asarray(store.group["delta_e2000"][win], dtype=np.float32)
     cmap = plt.get_cmap(PIGMENT_COLOURS)
     colours = [cmap(i % 10) for i in range(len(names))]
     fig, axes = plt.subplots(2, 2, figsize=(11, 9), constrained_layout=True)
     ax = axes[0, 0]
     ax.imshow(pig, cmap=ListedColormap(colours), vmin=-0.5, vmax=len(names) - 0.5, interpolation="nearest")
     ax.legend(handles=[Patch(color=c, label=n) for c, n in zip(colours, names)], fontsize=7, loc="upper right")
-    ax.set_title("pigment")
+    ax.set_title("pigment" + (f" (every {step}th pixel)" if step > 1 else ""))
     finite = d[np.isfinite(d)]
     norm = LogNorm(vmin=float(finite.min()), vmax=float(finite.max())) if finite.size else None
     for a, img, title, kw in (
