@@ -178,6 +178,23 @@ def viewer_fps(folder: pathlib.Path, runs: int, side: int = 2048) -> list[str]:
     chromium, driver = shutil.which("chromium"), shutil.which("chromedriver")
     if chromium is None or driver is None:
         return ["Viewer: NOT MEASURED (Debian's chromium and chromium-driver are not installed)."]
+    rows = ["| window (canvas = window less the 230 px panel) | frames per second, median [range] |", "|---|---|"]
+    version = "?"
+    for w, h in ((1280, 800), (1920, 1080), (side + 230, side)):
+        fps, version = _fps(chromium, driver, html, (w, h), runs)
+        rows.append(f"| {w} x {h} | {statistics.median(fps):.1f} [{min(fps):.1f}-{max(fps):.1f}] |")
+    return [
+        (
+            f"Viewer: a {side} x {side} map, page of {html.stat().st_size / 1e6:.1f} MB written in {build_s:.1f} s; "
+            f"Chromium {version} headless, WebGL2 on SwiftShader (the CPU: no GPU here), the map fitted to the "
+            f"window; frames per second while the light moves ({runs} x 3 s; target >= 30):"
+        ),
+        "",
+        *rows,
+    ]
+
+
+def _fps(chromium: str, driver: str, html: pathlib.Path, window: tuple[int, int], runs: int) -> tuple[list[float], str]:
     from selenium import webdriver
     from selenium.webdriver.chrome.service import Service
 
@@ -189,7 +206,7 @@ def viewer_fps(folder: pathlib.Path, runs: int, side: int = 2048) -> list[str]:
         "--use-angle=swiftshader",
         "--enable-unsafe-swiftshader",
         "--force-device-scale-factor=1",
-        f"--window-size={side + 300},{side + 50}",
+        f"--window-size={window[0]},{window[1]}",
     ):
         opts.add_argument(a)
     opts.binary_location = chromium
@@ -204,20 +221,9 @@ def viewer_fps(folder: pathlib.Path, runs: int, side: int = 2048) -> list[str]:
             float(d.execute_async_script("window.viewer.measureFps(3000).then(arguments[arguments.length-1])"))
             for _ in range(runs)
         ]
-        version = d.capabilities.get("browserVersion", "?")
+        return fps, str(d.capabilities.get("browserVersion", "?"))
     finally:
         d.quit()
-    return [
-        (
-            f"Viewer: a {side} x {side} map, page of {html.stat().st_size / 1e6:.1f} MB written in {build_s:.1f} s; "
-            f"Chromium {version} headless, WebGL2 on SwiftShader (CPU)."
-        ),
-        "",
-        (
-            f"Frames per second while the light moves, median [range] of {runs} x 3 s: "
-            f"**{statistics.median(fps):.1f}** [{min(fps):.1f}-{max(fps):.1f}] (target >= 30)."
-        ),
-    ]
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -9,8 +9,10 @@ What the page holds (all embedded, zlib-compressed, base64):
   and, for an oblique view, relative azimuth), computed by the model for the page's view
   (:func:`lookup_table`).
 
-The shader interpolates the table linearly and shows the same quantity as :func:`naraehon_fit.page.render.render`:
-scale × reflectance factor × cos θ_i, sRGB-encoded. Between the table's nodes it differs from ``render`` by the
+Each frame, the page's script interpolates the table at the light (bilinear in incidence and azimuth: the light
+is the same for every pixel) into a (pigment, grain size) texture; the shader interpolates that linearly in the
+grain size and shows the same quantity as :func:`naraehon_fit.page.render.render`: scale × reflectance factor ×
+cos θ_i, sRGB-encoded. Between the table's nodes it differs from ``render`` by the
 interpolation (stated in the tests, ΔE2000 median ≤ 2).
 """
 

@@ -189,14 +189,16 @@ def test_viewer_matches_render_in_chromium(mapped, browser, tmp_path):
     light = (37.0, 33.3)  # incidence 56.7°: between the 2° nodes
     write_render(render(store, light), tmp_path / "r", {})
     _open(browser, html, f"{light[0]},{light[1]}")
+    browser.execute_script("window.viewer.setZoom(1, 0, 0)")  # one canvas pixel per map pixel, top left
+    rows, cols = store.read("pigment").shape
     shot = browser.find_element("id", "page").screenshot_as_png
-    a, b = _lab_of_png(shot), _lab_of_png((tmp_path / "r.png").read_bytes())
+    a, b = _lab_of_png(shot)[:rows, :cols], _lab_of_png((tmp_path / "r.png").read_bytes())
     assert a.shape == b.shape
     de = colour.delta_E(a, b, method="CIE 2000")
     assert np.median(de) <= 2.0 and np.percentile(de, 99) <= 5.0
     # another light changes the picture
     browser.execute_script("window.viewer.setLight(200, 70)")
-    other = _lab_of_png(browser.find_element("id", "page").screenshot_as_png)
+    other = _lab_of_png(browser.find_element("id", "page").screenshot_as_png)[:rows, :cols]
     assert np.median(colour.delta_E(other, a, method="CIE 2000")) > 1.0
 
 
@@ -207,6 +209,7 @@ def test_viewer_readout_names_pigment_and_grain(mapped, browser, tmp_path):
     store = PageStore.open(mapped[0].store)
     html = write_viewer(store, tmp_path / "page.html")
     _open(browser, html, "0,45")
+    browser.execute_script("window.viewer.setZoom(1, 0, 0)")
     pig, d = store.read("pigment"), store.read("grain_size_um")
     r, c = map(int, np.argwhere(pig >= 0)[len(np.argwhere(pig >= 0)) // 2])
     text = browser.execute_script(f"return window.viewer.readout({c + 0.5}, {r + 0.5})")
