@@ -5,7 +5,7 @@
 Writes ``<output>/maps.zarr`` (resumable while ``maps.partial.zarr``: a killed run continues from its last
 finished tile when run again), ``maps.exr``, ``maps.png`` and ``page.json`` (:mod:`naraehon_fit.page`).
 
-Exit status 0, or 2 for usage and input errors (printed on stderr, also with ``--quiet``; nothing is written).
+JAX's persistent compilation cache is on, as for a fit. Exit status 0, or 2 for usage and input errors (printed on stderr, also with ``--quiet``; nothing is written).
 """
 
 from __future__ import annotations
@@ -39,7 +39,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as e:
         return 0 if e.code == 0 else 2
     from naraehon_fit.page import load_page_config, map_page
+    from naraehon_fit.startup.jax_cache import enable_compilation_cache
 
+    enable_compilation_cache()  # a second map of the page (or a resumed one) loads its programs
     try:
         cfg = load_page_config(args.config)
         with progress_bar(PROG, args.quiet) as progress:
