@@ -9,7 +9,7 @@ All on SYNTHETIC pages (:mod:`naraehon_fit.page.synthetic`): 16 bands (420-680 n
   tabulation per page (``prepare_s``). Then the same page on ``local:2`` (2 single-threaded worker processes).
   Accuracy is reported on the same page with the 4 distinct pigments (pigment right, median grain error).
 * **memory**: ``fit-pigment map`` as a child process on pages of ``--memory-mp`` megapixels (the larger pages tile
-  the 1-megapixel page's frames, so the pixels repeat; the work per pixel does not), peak RSS from ``wait4``.
+  the 1-megapixel page's frames, so the pixels repeat; the work per pixel does not), its own peak RSS (VmHWM).
 * **viewer**: a 2048 x 2048 map (the throughput page's maps tiled) in ``fit-pigment view``'s page, frames per
   second while the light moves (``requestAnimationFrame``, ``gl.finish`` each frame), ``--runs`` times; headless
   Chromium renders WebGL2 with SwiftShader (the CPU), as on a machine without a GPU.
@@ -128,16 +128,25 @@ def _tiles_of(a: np.ndarray, k: int):
             yield a[r : r + t0, c : c + t1]
 
 
-def _peak_rss_mib(cmd: list[str]) -> tuple[float, float]:
+#: runs ``fit-pigment map`` and prints the process's own peak RSS (VmHWM, which exec resets; ``ru_maxrss`` from
+#: ``wait4`` would also count the parent's pages resident at the fork, here the generated page's gigabytes)
+_CHILD = (
+    "import sys\n"
+    "from naraehon_fit.cli.main import main\n"
+    "rc = main(sys.argv[1:])\n"
+    "hwm = [l for l in open('/proc/self/status') if l.startswith('VmHWM:')][0].split()[1]\n"
+    "print('VmHWM_kB', hwm, file=sys.stderr)\n"
+    "sys.exit(rc)\n"
+)
+
+
+def _peak_rss_mib(args: list[str]) -> tuple[float, float]:
     t = time.perf_counter()
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    _, status, usage = os.wait4(proc.pid, 0)
-    proc.returncode = os.waitstatus_to_exitcode(status)
+    proc = subprocess.run([sys.executable, "-c", _CHILD, *args], capture_output=True, text=True, check=False)
     if proc.returncode != 0:
-        raise RuntimeError(
-            f"{cmd} exited {proc.returncode}: {proc.stderr.read().decode()[-2000:] if proc.stderr else ''}"
-        )
-    return usage.ru_maxrss / 1024.0, time.perf_counter() - t
+        raise RuntimeError(f"fit-pigment {args} exited {proc.returncode}: {proc.stderr[-2000:]}")
+    kb = next(line.split()[1] for line in proc.stderr.splitlines() if line.startswith("VmHWM_kB"))
+    return int(kb) / 1024.0, time.perf_counter() - t
 
 
 def memory(folder: pathlib.Path, sizes_mp: list[int]) -> list[str]:
@@ -150,11 +159,13 @@ def memory(folder: pathlib.Path, sizes_mp: list[int]) -> list[str]:
         if k > 1:
             _page(cfg.parent, 1024 * k, six=True)
             cfg = cfg.parent / "page6.yaml"
-        rss, wall = _peak_rss_mib(
-            [sys.executable, "-m", "naraehon_fit.cli.main", "map", "--config", str(cfg), "--quiet", "--restart"]
-        )
+        rss, wall = _peak_rss_mib(["map", "--config", str(cfg), "--quiet", "--restart"])
         rows.append(f"| {1024 * k} x {1024 * k} | {(1024 * k) ** 2:,} | {rss:,.0f} | {wall:.0f} |")
-    return ["Peak resident memory of `fit-pigment map` (a child process, `ru_maxrss`; target <= 2 GB):", "", *rows]
+    return [
+        "Peak resident memory of `fit-pigment map` (a child process: its VmHWM; target <= 2 GB):",
+        "",
+        *rows,
+    ]
 
 
 def viewer_fps(folder: pathlib.Path, runs: int, side: int = 2048) -> list[str]:
