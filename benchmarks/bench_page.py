@@ -186,13 +186,14 @@ def viewer_fps(folder: pathlib.Path, runs: int, side: int = 2048) -> list[str]:
     t0 = time.perf_counter()
     html = write_viewer(PageStore.open(big), folder / "big" / "page.html")
     build_s = time.perf_counter() - t0
-    chromium, driver = shutil.which("chromium"), shutil.which("chromedriver")
-    if chromium is None or driver is None:
+    from naraehon_fit.page.browser import chromium_paths
+
+    if None in chromium_paths():
         return ["Viewer: NOT MEASURED (Debian's chromium and chromium-driver are not installed)."]
     rows = ["| window (canvas = window less the 230 px panel) | frames per second, median [range] |", "|---|---|"]
     version = "?"
     for w, h in ((1280, 800), (1920, 1080), (side + 230, side)):
-        fps, version = _fps(chromium, driver, html, (w, h), runs)
+        fps, version = _fps(html, (w, h), runs)
         rows.append(f"| {w} x {h} | {statistics.median(fps):.1f} [{min(fps):.1f}-{max(fps):.1f}] |")
     return [
         (
@@ -205,23 +206,10 @@ def viewer_fps(folder: pathlib.Path, runs: int, side: int = 2048) -> list[str]:
     ]
 
 
-def _fps(chromium: str, driver: str, html: pathlib.Path, window: tuple[int, int], runs: int) -> tuple[list[float], str]:
-    from selenium import webdriver
-    from selenium.webdriver.chrome.service import Service
+def _fps(html: pathlib.Path, window: tuple[int, int], runs: int) -> tuple[list[float], str]:
+    from naraehon_fit.page.browser import headless_chromium
 
-    opts = webdriver.ChromeOptions()
-    for a in (
-        "--headless=new",
-        "--no-sandbox",
-        "--disable-dev-shm-usage",
-        "--use-angle=swiftshader",
-        "--enable-unsafe-swiftshader",
-        "--force-device-scale-factor=1",
-        f"--window-size={window[0]},{window[1]}",
-    ):
-        opts.add_argument(a)
-    opts.binary_location = chromium
-    d = webdriver.Chrome(service=Service(driver), options=opts)
+    d = headless_chromium(window)
     try:
         d.get(html.as_uri())
         for _ in range(600):

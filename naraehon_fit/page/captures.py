@@ -45,10 +45,6 @@ class CaptureSet:
     mask: CubeSource | None
     white_reflectance: float
 
-    @property
-    def n_lights(self) -> int:
-        return len(self.captures)
-
     def reflectance(self, rows: slice, cols: slice) -> tuple[np.ndarray, np.ndarray]:
         """(R, valid) of a window: R (h, w, L, B) calibrated reflectance factors, valid (h, w) pixels to fit
         (inside the mask, every value finite).

@@ -30,7 +30,7 @@ from naraehon_fit.page.pixels import pigment_rows
 from naraehon_fit.page.store import PageStore
 from naraehon_fit.page.tables import build_tables, camera_geometry
 
-__all__ = ["Crop", "reflectance", "render", "render_wavelengths", "write_render"]
+__all__ = ["Crop", "reflectance", "render", "render_wavelengths", "store_pigments", "write_render"]
 
 #: the spectral sampling of a render, nm (within the pigments' common range and 380-780 nm)
 RENDER_STEP_NM = 5.0
@@ -54,7 +54,8 @@ class Crop:
         return slice(self.row, self.row + self.height), slice(self.col, self.col + self.width)
 
 
-def _pigments(store: PageStore) -> list[PagePigment]:
+def store_pigments(store: PageStore) -> list[PagePigment]:
+    """The pigments of a finished map, from the forward models its attributes hold."""
     return [
         PagePigment(p["name"], model_from_dict(p["model"]), p["source"], bool(p["synthetic"]))
         for p in store.attrs["pigments"]
@@ -86,7 +87,7 @@ def reflectance(
     """(wavelengths, R) of the mapped page under ``light`` = (azimuth, elevation) in degrees, seen from ``view`` =
     (zenith, azimuth) (default the capture's): R is (rows, cols, bands), 0 where no pixel was fitted."""
     attrs = store.attrs
-    pigments = _pigments(store)
+    pigments = store_pigments(store)
     wl = render_wavelengths(pigments) if wavelength_nm is None else np.asarray(wavelength_nm, dtype=np.float64)
     vz, va = view if view is not None else (attrs["view"]["zenith_deg"], attrs["view"]["azimuth_deg"])
     _check_angles(light, (vz, va))

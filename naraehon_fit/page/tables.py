@@ -61,15 +61,6 @@ class PageTables:
     eta: np.ndarray
     roughness: np.ndarray
 
-    @property
-    def n_lights(self) -> int:
-        return self.values.shape[2] // self.wavelength_nm.size
-
-    @property
-    def step(self) -> float:
-        """The grid spacing in u."""
-        return float(self.log_d[1] - self.log_d[0])
-
 
 def pigment_spectra(
     pigment: PagePigment, geometry: Geometry, wavelength_nm: np.ndarray, log_d: np.ndarray

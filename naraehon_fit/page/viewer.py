@@ -32,7 +32,7 @@ import numpy as np
 
 from naraehon_fit.files import write_text_atomic
 from naraehon_fit.page.pigments import PagePigment
-from naraehon_fit.page.render import _pigments, render_wavelengths  # pyright: ignore[reportPrivateUsage]
+from naraehon_fit.page.render import render_wavelengths, store_pigments
 from naraehon_fit.page.store import PageStore
 from naraehon_fit.page.tables import camera_geometry
 from naraehon_fit.physics.pigment import predict_spectrum
@@ -119,7 +119,7 @@ def _pixel_payload(store: PageStore, lut: LookupTable) -> dict[str, Any]:
 def viewer_document(store: PageStore) -> dict[str, Any]:
     """Everything the page embeds (JSON-ready)."""
     attrs = store.attrs
-    pigments = _pigments(store)
+    pigments = store_pigments(store)
     view = (float(attrs["view"]["zenith_deg"]), float(attrs["view"]["azimuth_deg"]))
     lo, hi = attrs["grain_size_range_um"]
     lut = lookup_table(pigments, view, (lo, hi))

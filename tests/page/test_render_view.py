@@ -14,6 +14,7 @@ import pytest
 
 from naraehon_fit.errors import InputError
 from naraehon_fit.page import PageStore
+from naraehon_fit.page.browser import chromium_paths, headless_chromium
 from naraehon_fit.page.render import Crop, reflectance, render, render_wavelengths
 from naraehon_fit.page.tables import camera_geometry
 
@@ -23,9 +24,9 @@ CLI = [sys.executable, "-m", "naraehon_fit.cli.main"]
 def test_reflectance_is_the_models_per_pixel(mapped):
     """A few pixels: s × FittedModel.predict(d) under a new light, not through any table."""
     store = PageStore.open(mapped[0].store)
-    from naraehon_fit.page.render import _pigments
+    from naraehon_fit.page.render import store_pigments
 
-    pigments = _pigments(store)
+    pigments = store_pigments(store)
     light = (75.0, 28.0)
     wl, refl = reflectance(store, light)
     pig, d, s = store.read("pigment"), store.read("grain_size_um"), store.read("scale")
@@ -122,8 +123,7 @@ def test_map_command_names_a_bad_key_and_writes_nothing(tmp_path, page_dir):
 
 # --- the viewer in a real browser --------------------------------------------------------------------------
 
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-DRIVER = shutil.which("chromedriver")
+CHROMIUM, DRIVER = chromium_paths()
 needs_browser = pytest.mark.skipif(
     CHROMIUM is None or DRIVER is None,
     reason="browser tests NOT RUN: Debian's chromium and chromium-driver are not installed "
@@ -133,22 +133,7 @@ needs_browser = pytest.mark.skipif(
 
 @pytest.fixture(scope="module")
 def browser():
-    from selenium import webdriver
-    from selenium.webdriver.chrome.service import Service
-
-    opts = webdriver.ChromeOptions()
-    for a in (
-        "--headless=new",
-        "--no-sandbox",
-        "--disable-dev-shm-usage",
-        "--use-angle=swiftshader",
-        "--enable-unsafe-swiftshader",
-        "--force-device-scale-factor=1",
-        "--window-size=1000,800",
-    ):
-        opts.add_argument(a)
-    opts.binary_location = str(CHROMIUM)
-    driver = webdriver.Chrome(service=Service(str(DRIVER)), options=opts)
+    driver = headless_chromium((1000, 800))
     yield driver
     driver.quit()
 
