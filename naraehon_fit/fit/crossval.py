@@ -5,8 +5,9 @@ weights are multiplied by :data:`MASK_WEIGHT` (1e-6, so their share of the cost 
 an exact zero would make the residuals' JVP rule divide 0 by 0), and their data are replaced, for the
 data-driven start, by a log-size interpolation of the fractions kept (nothing of the left-out spectrum enters the
 fold's fit). Every fold then has the same shapes and the same static structure, so all folds are solved by one
-compiled program, vmapped over the folds, from the full series' solution and each fold's data-driven start
-(:mod:`.folds`; ``batched=False``: one fit of its own per fold, global search included, in a loop).
+compiled program (a loop over the folds inside it on a CPU, vmapped on an accelerator), from the full series'
+solution and each fold's data-driven start (:mod:`.folds`; ``batched=False``: one fit of its own per fold,
+global search included, in a loop).
 
 Because the masked weights must be per point, a fold is always a std-weighted fit: for a series without a std
 every point gets the same std, the residual scale of the full-series fit (the minimiser does not depend on it;

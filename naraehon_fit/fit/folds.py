@@ -1,8 +1,9 @@
-"""Every fold of a cross-validation in one compiled program: the fold fits vmapped, not a loop of fits.
+"""Every fold of a cross-validation in one compiled program, not a loop of fits.
 
 The folds of :mod:`.crossval` share the full series' shapes and static structure and differ only in their data
-and weights (a left-out fraction is masked, not removed), so one program solves them all: ``vmap`` over the
-folds' (y, w) of the selected solvers, each fold from two starts, run one after the other (``lax.map``):
+and weights (a left-out fraction is masked, not removed), so one program solves them all, looping over the
+folds' (y, w) inside the program on a CPU and vmapping over them on an accelerator (:mod:`.batching`). Each fold
+runs the selected solvers from two starts, one after the other (``lax.map``):
 
 1. the full series' solution (its minimum is the nearest one to a fold's: the fold has lost one fraction of the
    cost, 1/n of it), and
@@ -26,6 +27,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from naraehon_fit.fit.batching import BatchMode, batch_mode, over_problems
 from naraehon_fit.fit.bordered import bordered_layout
 from naraehon_fit.fit.jacobian import residual_function
 from naraehon_fit.fit.options import FitOptions
@@ -59,12 +61,13 @@ class FoldFits(NamedTuple):
     program_cache: str
 
 
-def make_folds_program(problem: FitProblem, fit: FitOptions) -> Callable:
+def make_folds_program(problem: FitProblem, fit: FitOptions, mode: BatchMode = "auto") -> Callable:
     """The jitted program (ys, ws, theta_full) -> per fold (leading axis) the best run's theta, status code,
     stationary and success flags, cost, the lowest cost of its runs and its model spectra (module docstring).
 
     Arguments:
         problem: a fold's prepared problem (every fold has its structure); fit: the folds' fit options.
+        mode: how the folds share the program (:mod:`.batching`: ``auto``, ``map`` or ``vmap``).
     """
     solvers = selected_solvers(fit)
     residuals, _, _ = residual_function(problem)
@@ -88,7 +91,7 @@ def make_folds_program(problem: FitProblem, fit: FitOptions) -> Callable:
             "pred": y + jnp.reshape(r, y.shape) / w,
         }
 
-    return jax.jit(jax.vmap(one, in_axes=(0, 0, None)))
+    return jax.jit(over_problems(one, 2, mode))
 
 
 def fit_folds(problem: FitProblem, fit: FitOptions, ys: np.ndarray, ws: np.ndarray, theta_full: np.ndarray) -> FoldFits:
@@ -114,8 +117,9 @@ def fit_folds(problem: FitProblem, fit: FitOptions, ys: np.ndarray, ws: np.ndarr
     dtype = jnp.result_type(float)
     args = tuple(jnp.asarray(a, dtype) for a in (ys, ws, theta_full))
     info: dict[str, str] = {}
-    parts = ["cross-validation folds", *program_parts(problem, fit)]
-    out = call_cached(lambda: make_folds_program(problem, fit), parts, *args, stats=info)
+    mode = batch_mode()
+    parts = ["cross-validation folds", mode, *program_parts(problem, fit)]
+    out = call_cached(lambda: make_folds_program(problem, fit, mode), parts, *args, stats=info)
     out = {k: np.asarray(v) for k, v in jax.block_until_ready(out).items()}
     usable = out["succeeded"] | out["stationary"]
     status = tuple(

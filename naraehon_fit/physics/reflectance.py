@@ -50,7 +50,7 @@ def reflectance_components(
         roughness: Beckmann m of the boundary.
         normalization: of the Beckmann distribution.
         rho_dt_method: how rho_dt of the incident and viewing directions is evaluated (:func:`~.optics.rho_dt`:
-            ``quadrature``, ``table`` or ``auto``); the hemispherical average always uses the quadrature.
+            ``quadrature``, ``table`` or ``auto``), and so is the hemispherical average (its own table).
         transport: a registered :class:`~naraehon_fit.physics.transport.Transport` or its name (``dipole``).
 
     Returns:

@@ -50,6 +50,7 @@ from jaxtyping import Array, ArrayLike, Float
 from naraehon_fit.physics.domain import check_range
 from naraehon_fit.physics.fresnel import fresnel_unchecked
 from naraehon_fit.physics.microfacet import Normalization, check_normalization
+from naraehon_fit.physics.rho_dt_average_table import N_MU, rho_dt_average_table
 from naraehon_fit.physics.rho_dt_table import rho_dt_table, table_domain
 
 Method = Literal["quadrature", "table", "auto"]
@@ -300,15 +301,18 @@ def rho_dt_hemispherical_average(
     eta: ArrayLike,
     normalization: Normalization = "unit",
     *,
-    n_mu: int = 32,
+    n_mu: int = N_MU,
     n_tau: int = N_TAU,
     n_phi: int = N_PHI,
     n_fill: int = N_FILL,
+    method: Method = "quadrature",
 ) -> Float[Array, "..."]:
     r"""Cosine-weighted hemispherical average :math:`2\int_0^1 \rho_{dt}(\mu)\,\mu\,d\mu` (dimensionless), Eq. (3).
 
     It is the factor that a directional--hemispherical (integrating-sphere) measurement applies to the light
-    leaving the subsurface term. Gauss--Legendre with ``n_mu`` nodes in mu = cos(theta).
+    leaving the subsurface term. Gauss--Legendre with ``n_mu`` nodes in mu = cos(theta), or the shipped table of
+    that quadrature at its default orders (:mod:`naraehon_fit.physics.rho_dt_average_table`: within 5e-8 of it
+    for eta in [1, 3], 2.4e-10 for eta >= 1.04; some 100x cheaper, and a fit's residuals with it some 200x).
 
     Args:
         roughness: Beckmann m (> 0).
@@ -318,14 +322,27 @@ def rho_dt_hemispherical_average(
         n_tau: as in :func:`rho_dt`.
         n_phi: as in :func:`rho_dt`.
         n_fill: as in :func:`rho_dt`.
+        method: ``"quadrature"`` (default), ``"table"`` (eta in [1, 3]; the orders must be the defaults) or
+            ``"auto"`` (the table where eta is concrete and inside its domain and the orders are the defaults).
 
     Returns:
         The average, dimensionless, broadcast over ``roughness`` and ``eta``.
     """
+    factor = check_normalization(normalization)
+    defaults = (n_mu, n_tau, n_phi, n_fill) == (N_MU, N_TAU, N_PHI, N_FILL)
+    if method not in ("quadrature", "table", "auto"):
+        raise ValueError(f"method {method!r}: valid values are 'quadrature', 'table' and 'auto'")
+    if method == "auto":
+        method = "table" if defaults and _table_applies(1.0, eta) else "quadrature"
+    if method == "table":
+        if not defaults:
+            raise ValueError("method='table' tabulates the default orders; pass method='quadrature' with other orders")
+        return 1.0 - (factor * math.pi) * (1.0 - rho_dt_average_table(roughness, eta))
     mu, w = _gauss_legendre01(n_mu)
     m = jnp.asarray(roughness)[..., None]
     e = jnp.asarray(eta)[..., None]
     dtype = jnp.result_type(m, e, float)
     mu = jnp.asarray(mu, dtype)
-    r = rho_dt(mu, m, e, normalization, n_tau=n_tau, n_phi=n_phi, n_fill=n_fill)
+    r = rho_dt(mu, m, e, "unit", n_tau=n_tau, n_phi=n_phi, n_fill=n_fill)
+    r = 1.0 - (factor * math.pi) * (1.0 - r)
     return 2.0 * jnp.sum(r * mu * jnp.asarray(w, dtype), axis=-1)

@@ -37,7 +37,7 @@ from jaxtyping import Array, ArrayLike, Float
 
 from naraehon_fit.physics.domain import check_range
 
-__all__ = ["in_table_domain", "rho_dt_table", "table_domain"]
+__all__ = ["clenshaw", "in_table_domain", "locate", "rho_dt_table", "table_domain"]
 
 TABLE_FILE = "rho_dt_table.npz"
 
@@ -72,7 +72,7 @@ def in_table_domain(cos_theta: float, eta_lo: float, eta_hi: float) -> bool:
     return bool(c0 <= cos_theta <= c1 and e0 <= eta_lo and eta_hi <= e1)
 
 
-def _clenshaw(a: Array, x: Array) -> Array:
+def clenshaw(a: Array, x: Array) -> Array:
     """sum_k a[..., k] T_k(x) by Clenshaw's recurrence, ``x`` broadcasting against ``a[..., 0]``.
 
     The same polynomial as contracting the coefficients with the stacked T_0..T_{n-1}(x), but with one output
@@ -86,7 +86,7 @@ def _clenshaw(a: Array, x: Array) -> Array:
     return a[..., 0] + x * b1 - b2
 
 
-def _locate(v: Array, edges: np.ndarray) -> tuple[Array, Array]:
+def locate(v: Array, edges: np.ndarray) -> tuple[Array, Array]:
     """Patch index and local coordinate in [-1, 1] of v (already inside [edges[0], edges[-1]])."""
     e = jnp.asarray(edges, v.dtype)
     # A handful of edges: comparing against all of them compiles to a few element-wise ops (the default
@@ -126,10 +126,10 @@ def _at_fixed_cos(cos_theta: float, lnm: Array, e: Array, dtype: jnp.dtype) -> A
     t = _table()
     coefs = jnp.asarray(_contract_cos(cos_theta), dtype)  # (P_m, P_eta, n, n)
     lnm, e = jnp.broadcast_arrays(lnm, e)
-    im, xm = _locate(lnm, t["lnm_edges"])
-    ie, xe = _locate(e, t["eta_edges"])
+    im, xm = locate(lnm, t["lnm_edges"])
+    ie, xe = locate(e, t["eta_edges"])
     block = coefs[im, ie]
-    return _clenshaw(_clenshaw(block, xe[..., None]), xm)  # block[..., j, k]: j over ln m, k over eta
+    return clenshaw(clenshaw(block, xe[..., None]), xm)  # block[..., j, k]: j over ln m, k over eta
 
 
 def _at_traced_cos(c: Array, lnm: Array, e: Array, dtype: jnp.dtype) -> Array:
@@ -140,12 +140,12 @@ def _at_traced_cos(c: Array, lnm: Array, e: Array, dtype: jnp.dtype) -> Array:
 
     def one(args: tuple[Array, Array, Array]) -> Array:
         cc, ll, ee = args
-        ic, xc = _locate(cc, t["c_edges"])
-        im, xm = _locate(ll, t["lnm_edges"])
-        ie, xe = _locate(ee, t["eta_edges"])
+        ic, xc = locate(cc, t["c_edges"])
+        im, xm = locate(ll, t["lnm_edges"])
+        ie, xe = locate(ee, t["eta_edges"])
         block = coefs[ic, im, ie]
         # block[..., i, j, k]: i over cos, j over ln m, k over eta
-        return _clenshaw(_clenshaw(_clenshaw(block, xe[..., None, None]), xm[..., None]), xc)
+        return clenshaw(clenshaw(clenshaw(block, xe[..., None, None]), xm[..., None]), xc)
 
     shape = c.shape
     flat = (jnp.ravel(c), jnp.ravel(lnm), jnp.ravel(e))

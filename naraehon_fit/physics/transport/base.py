@@ -48,12 +48,13 @@ def boundary_factor(
 ) -> Float[Array, "..."]:
     r"""The boundary's part of Eq. (2)'s subsurface term, which every transport shares: bidirectional
     :math:`\rho_{dt}(\omega_i)\,\rho_{dt}(\omega_o)`, directional--hemispherical
-    :math:`\rho_{dt}(\omega_i)\cdot 2\int_0^1\rho_{dt}(\mu)\mu\,d\mu` (dimensionless)."""
+    :math:`\rho_{dt}(\omega_i)\cdot 2\int_0^1\rho_{dt}(\mu)\mu\,d\mu` (dimensionless). ``rho_dt_method`` applies
+    to both factors (the average's table: :mod:`naraehon_fit.physics.rho_dt_average_table`)."""
     t_i = rho_dt(math.cos(math.radians(geometry.incidence_deg)), roughness, eta, normalization, method=rho_dt_method)
     if geometry.kind == "bidirectional":
         t_o = rho_dt(math.cos(math.radians(geometry.view_deg)), roughness, eta, normalization, method=rho_dt_method)
         return t_i * t_o
-    return t_i * rho_dt_hemispherical_average(roughness, eta, normalization)
+    return t_i * rho_dt_hemispherical_average(roughness, eta, normalization, method=rho_dt_method)
 
 
 class Transport(abc.ABC):

@@ -1,0 +1,89 @@
+r"""Build the shipped table of the hemispherical average of rho_dt, ``naraehon_fit/data/rho_dt_average_table.npz``
+(run: ``python -m tools.build_rho_dt_average_table [PATH]``).
+
+The table (read by :mod:`naraehon_fit.physics.rho_dt_average_table`) holds, for each patch of a grid in
+(ln m, eta), the tensor-product Chebyshev coefficients (degree ``N - 1`` per axis) of
+:func:`naraehon_fit.physics.rho_dt.rho_dt_hemispherical_average` with its default orders: Gauss--Legendre in
+mu = cos(theta) over the kink-split quadrature of rho_dt, Eq. (3). The patches are those of the rho_dt table's
+ln m and eta axes (:mod:`tools.build_rho_dt_table`: the same steepness in m, the same Fresnel branch point near
+eta = 1); the coefficients come from the values at the first-kind Chebyshev points of each patch.
+
+About a minute on two CPU cores (float64). Computed, not measured: rebuilding gives the same table to rounding.
+"""
+
+from __future__ import annotations
+
+import io
+import pathlib
+import sys
+import time
+from collections.abc import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from naraehon_fit.files import write_bytes_atomic
+from naraehon_fit.physics.rho_dt import N_FILL, N_PHI, N_TAU, rho_dt_hemispherical_average
+from naraehon_fit.physics.rho_dt_average_table import N_MU, TABLE_FILE
+from tools.build_rho_dt_table import ETA_EDGES, LNM_EDGES, N, patch_nodes, values_to_coefs
+
+__all__ = ["build"]
+
+DEFAULT_PATH = pathlib.Path(__file__).resolve().parent.parent / "naraehon_fit" / "data" / TABLE_FILE
+
+
+def _about(n: int) -> str:
+    return (
+        "2 int_0^1 rho_dt(mu) mu dmu of Eq. (3), unit Beckmann normalisation: piecewise Chebyshev coefficients "
+        f"(degree {n - 1} per axis) of naraehon_fit.optics.rho_dt_hemispherical_average (n_mu={N_MU}, "
+        f"n_tau={N_TAU}, n_phi={N_PHI}, n_fill={N_FILL}) sampled at the first-kind Chebyshev points of each patch; "
+        "axes ln m, eta. Computed, not measured: rebuild with `python -m tools.build_rho_dt_average_table`."
+    )
+
+
+def build(
+    path: str | pathlib.Path | None = None, *, batch: int = 256, progress: Callable[[str], object] = print
+) -> pathlib.Path:
+    """Evaluate the average on every patch's Chebyshev points and write the coefficient file (npz, atomically).
+
+    Arguments:
+        path: where to write; the package's data file by default.
+        batch: (m, eta) nodes per compiled call (the last batch is padded).
+        progress: called with one line of progress per batch.
+
+    Returns:
+        The path written.
+    """
+    lnm_edges, eta_edges, n = np.asarray(LNM_EDGES), np.asarray(ETA_EDGES), N
+    mm, ee = np.meshgrid(np.exp(patch_nodes(lnm_edges, n).ravel()), patch_nodes(eta_edges, n).ravel(), indexing="ij")
+    flat = [mm.ravel(), ee.ravel()]
+    f = jax.jit(lambda m, e: rho_dt_hemispherical_average(m, e, n_mu=N_MU))
+    out = np.empty(flat[0].size)
+    t0 = time.perf_counter()
+    for s in range(0, out.size, batch):
+        k = min(batch, out.size - s)
+        args = [jnp.asarray(np.pad(a[s : s + k], (0, batch - k), mode="edge"), jnp.float64) for a in flat]
+        out[s : s + k] = np.asarray(f(*args))[:k]
+        progress(f"rho_dt average table: {s + k}/{out.size} nodes, {time.perf_counter() - t0:.0f} s")
+    pm, pe = lnm_edges.size - 1, eta_edges.size - 1
+    v = out.reshape(pm, n, pe, n).transpose(0, 2, 1, 3)  # (P_m, P_eta, n_m, n_eta)
+    coefs = values_to_coefs(v, n)  # eta axis
+    coefs = np.moveaxis(values_to_coefs(np.moveaxis(coefs, -2, -1), n), -1, -2)  # m axis
+    buf = io.BytesIO()
+    np.savez(buf, coefs=coefs, lnm_edges=lnm_edges, eta_edges=eta_edges, about=np.asarray(_about(n)))
+    target = pathlib.Path(DEFAULT_PATH if path is None else path)
+    write_bytes_atomic(target, buf.getvalue())
+    return target
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m tools.build_rho_dt_average_table [PATH]``: rebuild the table (default: the package's file)."""
+    args = sys.argv[1:] if argv is None else argv
+    jax.config.update("jax_enable_x64", True)  # the quadrature runs in float64 (whatever NARAEHON_FIT_X64 says)
+    print(build(args[0] if args else None))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
