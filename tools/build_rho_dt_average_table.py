@@ -4,9 +4,11 @@ r"""Build the shipped table of the hemispherical average of rho_dt, ``naraehon_f
 The table (read by :mod:`naraehon_fit.physics.rho_dt_average_table`) holds, for each patch of a grid in
 (ln m, eta), the tensor-product Chebyshev coefficients (degree ``N - 1`` per axis) of
 :func:`naraehon_fit.physics.rho_dt.rho_dt_hemispherical_average` with its default orders: Gauss--Legendre in
-mu = cos(theta) over the kink-split quadrature of rho_dt, Eq. (3). The patches are those of the rho_dt table's
-ln m and eta axes (:mod:`tools.build_rho_dt_table`: the same steepness in m, the same Fresnel branch point near
-eta = 1); the coefficients come from the values at the first-kind Chebyshev points of each patch.
+mu = cos(theta) over the kink-split quadrature of rho_dt, Eq. (3). The ln m patches are those of the rho_dt
+table (:mod:`tools.build_rho_dt_table`: the same steepness in m); the eta patches are the rho_dt table's with
+three more, geometrically smaller, towards eta = 1, where the average behaves like (eta - 1) ln(eta - 1) (the
+Fresnel term's branch point): with the rho_dt table's eta patches the table was 1e-6 off at eta = 1, with these
+4e-8. The coefficients come from the values at the first-kind Chebyshev points of each patch.
 
 About a minute on two CPU cores (float64). Computed, not measured: rebuilding gives the same table to rounding.
 """
@@ -26,9 +28,12 @@ import numpy as np
 from naraehon_fit.files import write_bytes_atomic
 from naraehon_fit.physics.rho_dt import N_FILL, N_PHI, N_TAU, rho_dt_hemispherical_average
 from naraehon_fit.physics.rho_dt_average_table import N_MU, TABLE_FILE
-from tools.build_rho_dt_table import ETA_EDGES, LNM_EDGES, N, patch_nodes, values_to_coefs
+from tools.build_rho_dt_table import LNM_EDGES, N, patch_nodes, values_to_coefs
 
-__all__ = ["build"]
+__all__ = ["ETA_EDGES", "build"]
+
+#: eta patch edges (module docstring)
+ETA_EDGES = (1.0, 1.0001, 1.001, 1.01, 1.04, 1.1, 1.3, 1.75, 3.0)
 
 DEFAULT_PATH = pathlib.Path(__file__).resolve().parent.parent / "naraehon_fit" / "data" / TABLE_FILE
 

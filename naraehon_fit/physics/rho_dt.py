@@ -311,8 +311,9 @@ def rho_dt_hemispherical_average(
 
     It is the factor that a directional--hemispherical (integrating-sphere) measurement applies to the light
     leaving the subsurface term. Gauss--Legendre with ``n_mu`` nodes in mu = cos(theta), or the shipped table of
-    that quadrature at its default orders (:mod:`naraehon_fit.physics.rho_dt_average_table`: within 5e-8 of it
-    for eta in [1, 3], 2.4e-10 for eta >= 1.04; some 100x cheaper, and a fit's residuals with it some 200x).
+    that quadrature at its default orders (:mod:`naraehon_fit.physics.rho_dt_average_table`: within 2.4e-10 of it
+    at random points of m in [1e-4, 1e3], eta in [1, 3], 4e-8 at eta = 1 exactly; a fit's residuals with it are
+    some 500x cheaper).
 
     Args:
         roughness: Beckmann m (> 0).

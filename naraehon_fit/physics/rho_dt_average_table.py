@@ -8,10 +8,11 @@ Why: a directional--hemispherical (integrating-sphere) measurement multiplies th
 average, and the quadrature evaluates 32 directions of the kink-split rho_dt (about 120,000 integrand points)
 for each roughness and refractive index. In a fit of a grain series, where every fraction has its own roughness,
 that was nearly all the cost of a residual evaluation (hematite GDS69, 7 fractions x 16 wavelengths: 29 ms for
-the residuals and 144 ms for their Jacobian, against 0.13 and 0.31 ms with the average made free; BENCHMARKS.md
-"real grain series"). The table is a tensor-product Chebyshev polynomial of degree 15 per axis on each patch of
-the rho_dt table's grid in ln m on [ln 1e-4, ln 1000] and eta on [1, 3]
-(:mod:`naraehon_fit.physics.rho_dt_table`, whose docstring gives the reasons for the splits). Outside the ln m
+the residuals and 144 ms for their Jacobian; 0.058 and 0.28 ms with the table; BENCHMARKS.md "real grain
+series"). The table is a tensor-product Chebyshev polynomial of degree 15 per axis on each patch of
+the rho_dt table's grid in ln m on [ln 1e-4, ln 1000] (:mod:`naraehon_fit.physics.rho_dt_table`, whose
+docstring gives the reasons for the splits) and of a grid in eta on [1, 3] refined geometrically towards eta = 1
+(:mod:`tools.build_rho_dt_average_table`). Outside the ln m
 range the limits are used, as there: below m = 1e-4 the value at 1e-4 (the smooth-boundary limit, within
 O(m^2)), above m = 1000 the tail 1 - rho_bar ~ 1/m^2 scaled from there.
 
