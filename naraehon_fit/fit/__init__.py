@@ -8,11 +8,13 @@
 * :mod:`.pipeline`: :func:`fit_pigment`; :mod:`.compare`: :func:`compare_laws`, :func:`compare_models`;
   :mod:`.predict`: a fit as a forward model;
 * :mod:`.crossval`: :func:`cross_validate` (leave-one-out / k-fold); :mod:`.auto`: :func:`choose_model`, the
-  automatic model choice.
+  automatic model choice;
+* :mod:`.batch`: :func:`fit_many`, N series of one structure in one program (:mod:`.batching`: how).
 """
 
 from naraehon_fit.errors import FitFailed
 from naraehon_fit.fit.auto import ModelChoice, choose_model
+from naraehon_fit.fit.batch import fit_many
 from naraehon_fit.fit.compare import ModelScore, compare_laws, compare_models
 from naraehon_fit.fit.crossval import CrossValidation, FoldPrediction, cross_validate
 from naraehon_fit.fit.options import FitOptions, ModelOptions
@@ -46,6 +48,7 @@ __all__ = [
     "compare_models",
     "cross_validate",
     "fit_grid",
+    "fit_many",
     "fit_pigment",
     "load_fit",
     "predict",

@@ -1,16 +1,14 @@
-"""Many fits of one structure in one compiled program: the solve vmapped over the problems' data (issue 19 §3).
+"""Many fits of one structure in one compiled program: the solve run over the problems' data (issue 19 §3).
 
 N independent series measured alike (the same geometries, grain sizes and fit grid: N pigments, N swatches of one
 pigment, N noise realisations of a synthetic series) share one solve program; they differ only in their data
 and weights, which are its arguments (:func:`naraehon_fit.fit.solve.program_parts`). :func:`fit_many` stacks them
-and runs :func:`~naraehon_fit.fit.solve.make_solve`'s program under ``vmap``: one dispatch of one program for all
-N, instead of N calls whose every solver step is a handful of small kernels. Each problem then gets the whole
-report of :func:`~naraehon_fit.fit.fit_pigment`: its best run, the honesty checks (usable, no lower cost
-elsewhere) and the covariance.
-
-Under ``vmap`` the solvers' loops step until the slowest problem of the batch has converged (a finished problem's
-state is held, not changed), so a batch costs its slowest member's steps at the batch's width. Each problem's
-result equals its own fit's to the solver's tolerance (tests/fit/test_batch.py).
+and runs :func:`~naraehon_fit.fit.solve.make_solve`'s program over them, a loop inside the program on a CPU and
+``vmap`` on an accelerator (:mod:`.batching`, which says why): one program and one dispatch for all N. Each
+problem then gets the whole report of :func:`~naraehon_fit.fit.fit_pigment`: its best run, the honesty checks
+(usable, no lower cost elsewhere) and the covariance. Each problem's result equals its own fit's to the solver's
+tolerance (tests/fit/test_batch.py); what a batch saves against a loop of fits is measured in BENCHMARKS.md
+("batched fits").
 """
 
 from __future__ import annotations
@@ -24,9 +22,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from naraehon_fit.errors import FitFailed, FitWarning, InputError
+from naraehon_fit.fit.batching import BatchMode, batch_mode, over_problems
 from naraehon_fit.fit.global_search import search_enabled
 from naraehon_fit.fit.options import FitOptions, ModelOptions
-from naraehon_fit.fit.pipeline import _raise_unless_lowest, _raise_unless_usable, _result, _run_reports, _start_labels
+from naraehon_fit.fit.pipeline import raise_unless_lowest, raise_unless_usable, run_reports, solve_result, start_labels
 from naraehon_fit.fit.problem import FitProblem, prepare
 from naraehon_fit.fit.result import FitResult
 from naraehon_fit.fit.solve import SolveOutput, make_solve, program_parts
@@ -37,10 +36,11 @@ from naraehon_fit.startup.programs import call_cached
 __all__ = ["fit_many", "make_batch_solve"]
 
 
-def make_batch_solve(problem: FitProblem, fit: FitOptions) -> Callable:
-    """The solve program of ``problem``'s structure vmapped over (y, w): (ys, ws, offsets, extra) -> the solve
-    program's dict with a leading problem axis (the starts' offsets and extra starts are shared)."""
-    return jax.jit(jax.vmap(make_solve(problem, fit), in_axes=(0, 0, None, None)))
+def make_batch_solve(problem: FitProblem, fit: FitOptions, mode: BatchMode = "auto") -> Callable:
+    """The solve program of ``problem``'s structure over stacked (y, w): (ys, ws, offsets, extra) -> the solve
+    program's dict with a leading problem axis (the starts' offsets and extra starts are shared; ``mode``: see
+    :mod:`.batching`)."""
+    return jax.jit(over_problems(make_solve(problem, fit), 2, mode))
 
 
 def _same_structure(problems: Sequence[FitProblem], fit: FitOptions) -> list[bytes | str]:
@@ -65,10 +65,10 @@ def _split(out: dict[str, np.ndarray], i: int, cache: str) -> SolveOutput:
 def _one_result(problem: FitProblem, fit: FitOptions, out: SolveOutput, n_offsets: int, timings) -> FitResult:
     """One problem's :class:`FitResult` from its row, with :func:`fit_pigment`'s checks (FitFailed if unusable)."""
     n_starts = n_offsets + (fit.global_search.keep if search_enabled(problem, fit) else 0)
-    runs = _run_reports(out, fit, n_starts, _start_labels(out, fit, n_offsets, 0))
-    _raise_unless_usable(out, runs, fit, n_starts)
-    _raise_unless_lowest(out, runs, problem, fit)
-    return _result(problem, fit, out, runs, timings)
+    runs = run_reports(out, fit, n_starts, start_labels(out, fit, n_offsets, 0))
+    raise_unless_usable(out, runs, fit, n_starts)
+    raise_unless_lowest(out, runs, problem, fit)
+    return solve_result(problem, fit, out, runs, timings)
 
 
 def fit_many(
@@ -76,6 +76,7 @@ def fit_many(
     model: ModelOptions | None = None,
     fit: FitOptions | None = None,
     *,
+    mode: BatchMode = "auto",
     progress: Callable[[str], None] | None = None,
 ) -> list[FitResult | FitFailed]:
     """Fit N series of one structure at once (module docstring), each as :func:`~naraehon_fit.fit.fit_pigment`
@@ -86,6 +87,7 @@ def fit_many(
             and grain sizes in the same order, the same weighting), so that they share one program.
         model: the model options of every fit; fit: the fit options (the same starts for each series: the
             data-driven one with ``fit.multistart - 1`` offsets, and the global search's best design points).
+        mode: how the problems share the program: ``auto`` (default), ``map`` or ``vmap`` (:mod:`.batching`).
         progress: optional callback receiving a line per stage.
 
     Returns:
@@ -104,7 +106,8 @@ def fit_many(
     model, fit = model or ModelOptions(), fit or FitOptions()
     t0 = time.perf_counter()
     problems = [prepare(list(s), model, fit) for s in series]
-    parts = ["batched solve", repr(len(problems)), *_same_structure(problems, fit)]
+    resolved = batch_mode(mode)
+    parts = ["batched solve", resolved, *_same_structure(problems, fit)]
     offsets = start_offsets(problems[0], fit.multistart, fit.seed)
     prepare_s = (time.perf_counter() - t0) / len(problems)
     dtype = jnp.result_type(float)
@@ -118,7 +121,7 @@ def fit_many(
         progress(f"solving {len(problems)} problems of {problems[0].param.size} parameters in one program")
     t1 = time.perf_counter()
     info: dict[str, str] = {}
-    out = call_cached(lambda: make_batch_solve(problems[0], fit), parts, *args, stats=info)
+    out = call_cached(lambda: make_batch_solve(problems[0], fit, resolved), parts, *args, stats=info)
     out = {k: np.asarray(v) for k, v in jax.block_until_ready(out).items()}
     solve_s = (time.perf_counter() - t1) / len(problems)
     results: list[FitResult | FitFailed] = []

@@ -94,13 +94,21 @@ def make_folds_program(problem: FitProblem, fit: FitOptions, mode: BatchMode = "
     return jax.jit(over_problems(one, 2, mode))
 
 
-def fit_folds(problem: FitProblem, fit: FitOptions, ys: np.ndarray, ws: np.ndarray, theta_full: np.ndarray) -> FoldFits:
+def fit_folds(
+    problem: FitProblem,
+    fit: FitOptions,
+    ys: np.ndarray,
+    ws: np.ndarray,
+    theta_full: np.ndarray,
+    mode: BatchMode = "auto",
+) -> FoldFits:
     """Solve every fold at once (module docstring).
 
     Arguments:
         problem: a fold's prepared problem (the structure every fold shares); fit: the folds' fit options.
         ys, ws: the folds' data and weights on the fit grid, (n_folds, n_meas, n_wl).
         theta_full: the full series' solution, (n,), in the layout of ``problem.param``.
+        mode: how the folds share the program (:mod:`.batching`).
 
     Returns:
         The :class:`FoldFits`.
@@ -117,7 +125,7 @@ def fit_folds(problem: FitProblem, fit: FitOptions, ys: np.ndarray, ws: np.ndarr
     dtype = jnp.result_type(float)
     args = tuple(jnp.asarray(a, dtype) for a in (ys, ws, theta_full))
     info: dict[str, str] = {}
-    mode = batch_mode()
+    mode = batch_mode(mode)
     parts = ["cross-validation folds", mode, *program_parts(problem, fit)]
     out = call_cached(lambda: make_folds_program(problem, fit, mode), parts, *args, stats=info)
     out = {k: np.asarray(v) for k, v in jax.block_until_ready(out).items()}

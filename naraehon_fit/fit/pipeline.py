@@ -23,10 +23,10 @@ from naraehon_fit.fit.uncertainty import Covariance, covariance, quantities_with
 from naraehon_fit.physics.pigment import PigmentParameters
 from naraehon_fit.spectra.measurement import Measurement
 
-__all__ = ["fit_pigment"]
+__all__ = ["fit_pigment", "raise_unless_lowest", "raise_unless_usable", "run_reports", "solve_result", "start_labels"]
 
 
-def _start_labels(out: SolveOutput, fit: FitOptions, n_offsets: int, n_extra: int) -> tuple[str, ...]:
+def start_labels(out: SolveOutput, fit: FitOptions, n_offsets: int, n_extra: int) -> tuple[str, ...]:
     """Where each start came from, in the solve's order: the data-driven start, its offsets, the given starts,
     the kept design points of the global search (by their index in the design)."""
     labels = ["data-driven"] + [f"offset {i}" for i in range(1, n_offsets)] + [f"given {i}" for i in range(n_extra)]
@@ -36,7 +36,7 @@ def _start_labels(out: SolveOutput, fit: FitOptions, n_offsets: int, n_extra: in
     return tuple(labels)
 
 
-def _run_reports(out: SolveOutput, fit: FitOptions, n_starts: int, labels: Sequence[str] = ()) -> tuple[RunReport, ...]:
+def run_reports(out: SolveOutput, fit: FitOptions, n_starts: int, labels: Sequence[str] = ()) -> tuple[RunReport, ...]:
     """One report per (solver, start) run, in the order of the solve's flattened outputs (solver-major)."""
     names = [s.name for s in selected_solvers(fit) for _ in range(n_starts)]
     reports = []
@@ -69,7 +69,7 @@ def _run_reports(out: SolveOutput, fit: FitOptions, n_starts: int, labels: Seque
     return tuple(reports)
 
 
-def _raise_unless_usable(out: SolveOutput, runs: tuple[RunReport, ...], fit: FitOptions, n_starts: int) -> None:
+def raise_unless_usable(out: SolveOutput, runs: tuple[RunReport, ...], fit: FitOptions, n_starts: int) -> None:
     """FitFailed unless the best run converged (successful or stationary) to a finite point."""
     best = runs[out.best]
     if best.converged and np.all(np.isfinite(out.thetas[out.best])) and math.isfinite(best.cost):
@@ -102,7 +102,7 @@ def lower_cost_elsewhere(
     return None
 
 
-def _raise_unless_lowest(out: SolveOutput, runs: tuple[RunReport, ...], problem: FitProblem, fit: FitOptions) -> None:
+def raise_unless_lowest(out: SolveOutput, runs: tuple[RunReport, ...], problem: FitProblem, fit: FitOptions) -> None:
     """FitFailed (status ``not_lowest``) where a run that did not converge, or a profiled design point, found a
     lower cost than the best converged run: that run is then not the minimum the fit found, and is not reported
     as converged. The tolerance is ``fit.stationary_tol`` residual variances (at least 1e-9 of the cost)."""
@@ -221,7 +221,7 @@ def _bic(problem: FitProblem, cost: float) -> float:
     return n * math.log(max(2.0 * cost, 1e-300) / n) + p * math.log(n)
 
 
-def _result(
+def solve_result(
     problem: FitProblem, fit: FitOptions, out: SolveOutput, runs: tuple[RunReport, ...], timings: dict[str, float]
 ) -> FitResult:
     """The fit's result from a usable solve: covariance, quantities with 1 sigma, BIC, the solver's report."""
@@ -305,11 +305,11 @@ def fit_pigment(
     t1 = time.perf_counter()
     out = solve(problem, fit, offsets, starts)
     timings["solve_s"] = time.perf_counter() - t1
-    labels = _start_labels(out, fit, offsets.shape[0], n_extra)
-    runs = _run_reports(out, fit, n_starts, labels)
-    _raise_unless_usable(out, runs, fit, n_starts)
-    _raise_unless_lowest(out, runs, problem, fit)
-    result = _result(problem, fit, out, runs, timings)
+    labels = start_labels(out, fit, offsets.shape[0], n_extra)
+    runs = run_reports(out, fit, n_starts, labels)
+    raise_unless_usable(out, runs, fit, n_starts)
+    raise_unless_lowest(out, runs, problem, fit)
+    result = solve_result(problem, fit, out, runs, timings)
     for message in result.warnings:
         warnings.warn(message, FitWarning, stacklevel=2)
     return result

@@ -18,7 +18,7 @@ from naraehon_fit.errors import FitFailed, FitWarning
 from naraehon_fit.fit import fit_pigment, prepare
 from naraehon_fit.fit.global_search import DESIGN_BOX, LENGTH_SCALE, design_box, halton
 from naraehon_fit.fit.options import Bounds, FitOptions, GlobalSearch, ModelOptions
-from naraehon_fit.fit.pipeline import _raise_unless_lowest, _run_reports, bound_warnings, lower_cost_elsewhere
+from naraehon_fit.fit.pipeline import bound_warnings, lower_cost_elsewhere, raise_unless_lowest, run_reports
 from naraehon_fit.fit.result import Quantity
 from naraehon_fit.fit.solve import SolveOutput
 from naraehon_fit.fit.transforms import bounded, log_bounded
@@ -115,10 +115,10 @@ def test_a_non_converged_run_with_a_lower_cost_is_not_reported_converged(unweigh
     converged run is not the lowest point tried, so the fit must not say converged."""
     problem, fit = unweighted_problem
     out = _outcome([1.0, 0.4, 1.2, 0.9], [0, 1, 0, 0], [False] * 4, [], problem)
-    runs = _run_reports(out, fit, 2, ("data-driven", "given 0"))
+    runs = run_reports(out, fit, 2, ("data-driven", "given 0"))
     assert runs[out.best].converged and runs[out.best].cost == 0.9
     with pytest.raises(FitFailed, match="not the lowest cost found") as e:
-        _raise_unless_lowest(out, runs, problem, fit)
+        raise_unless_lowest(out, runs, problem, fit)
     assert e.value.status == "not_lowest"
     assert "LevenbergMarquardt from start 1" in str(e.value)
 
@@ -126,12 +126,12 @@ def test_a_non_converged_run_with_a_lower_cost_is_not_reported_converged(unweigh
 def test_a_design_point_with_a_lower_cost_is_not_reported_converged(unweighted_problem):
     problem, fit = unweighted_problem
     out = _outcome([1.0, 1.1], [0, 0], [False, False], [3.0, 0.5, 2.0], problem)
-    runs = _run_reports(out, fit, 1)
+    runs = run_reports(out, fit, 1)
     with pytest.raises(FitFailed, match="design point 1 reached 0.5"):
-        _raise_unless_lowest(out, runs, problem, fit)
+        raise_unless_lowest(out, runs, problem, fit)
     # the same with every design point above the best run: converged
     out = _outcome([1.0, 1.1], [0, 0], [False, False], [3.0, 1.0, 2.0], problem)
-    _raise_unless_lowest(out, _run_reports(out, fit, 1), problem, fit)
+    raise_unless_lowest(out, run_reports(out, fit, 1), problem, fit)
 
 
 # --- the bound warning ---------------------------------------------------------------------------------------
