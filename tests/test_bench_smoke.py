@@ -195,3 +195,15 @@ def test_sbc_smoke():
     )
     assert r.returncode == 0, r.stderr[-2000:]
     assert '"coverage68"' in r.stdout
+
+
+def test_bench_batch_smoke(capsys):
+    """Every way fits every series alike (the relation that does not depend on the machine)."""
+    from benchmarks import bench_batch
+
+    assert bench_batch.main(["--smoke"]) == 0
+    out = capsys.readouterr().out
+    for way in bench_batch.WAYS:
+        assert f"| {way} |" in out
+    agree = float(re.search(r"own fit's: ([0-9.e+-]+)", out).group(1))
+    assert agree < 1e-6

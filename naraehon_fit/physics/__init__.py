@@ -36,6 +36,7 @@ from naraehon_fit.physics.reflectance import (
     reflectance_factor as reflectance_factor,
 )
 from naraehon_fit.physics.rho_dt import rho_dt as rho_dt, rho_dt_hemispherical_average as rho_dt_hemispherical_average
+from naraehon_fit.physics.rho_dt_average_table import rho_dt_average_table as rho_dt_average_table
 from naraehon_fit.physics.rho_dt_table import rho_dt_table as rho_dt_table, table_domain as rho_dt_table_domain
 
 __all__ = [
@@ -57,6 +58,7 @@ __all__ = [
     "reflectance_factor",
     "resolve_rho_dt_method",
     "rho_dt",
+    "rho_dt_average_table",
     "rho_dt_hemispherical_average",
     "rho_dt_table",
     "rho_dt_table_domain",
