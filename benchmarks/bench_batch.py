@@ -43,7 +43,7 @@ def series(n: int, smoke: bool):
     fit = cfg.fit
     if smoke:
         ms = ms[:3]
-        fit = fit.model_copy(update={"wavelength_nm": fit.wavelength_nm.model_copy(update={"step": 100.0})})
+        fit = fit.model_copy(update={"wavelength_nm": fit.wavelength_nm.model_copy(update={"step": 20.0})})
     rng = np.random.default_rng(0)
     out = [
         [dataclasses.replace(m, values=m.values + m.std * rng.standard_normal(m.values.shape)) for m in ms]
@@ -74,7 +74,7 @@ def one_size(n: int, runs: int, smoke: bool) -> dict:
             t = time.perf_counter()
             f(ss, model, fit)
             times[w].append(time.perf_counter() - t)
-    agree = max(abs(a - b) / abs(b) for w in WAYS[1:] for a, b in zip(costs[w], costs[WAYS[0]], strict=True))
+    agree = {w: max(abs(a - b) / abs(b) for a, b in zip(costs[w], costs[WAYS[0]], strict=True)) for w in WAYS[1:]}
     return {"n": n, "times": times, "agree": agree}
 
 
@@ -102,10 +102,9 @@ def main(argv=None) -> int:
             ratio = statistics.median(r["times"][w]) / base
             print(f"| {r['n']} | {w} | {_fmt(r['times'][w], r['n'])} | {ratio:.2f} |")
     print()
-    print(
-        "Largest relative difference of a batched fit's cost from its own fit's: "
-        + f"{max(r['agree'] for r in rows):.1e}"
-    )
+    for w in WAYS[1:]:
+        worst = max(r["agree"][w] for r in rows)
+        print(f"Largest relative difference of a fit's cost under {w} from its own fit's: {worst:.1e}")
     return 0
 
 

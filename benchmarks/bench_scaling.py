@@ -73,7 +73,8 @@ def one_point(n_spectra: int, n_wl: int, runs: int, cold_runs: int) -> dict:
     model = ModelOptions(grain_law="paper")
     problem = prepare(ms, model, fit)
     assert problem.wavelength_nm.size == n_wl, problem.wavelength_nm.size
-    args = (jnp.asarray(problem.y), jnp.asarray(problem.weight), jnp.zeros((1, problem.param.size)))
+    n = problem.param.size
+    args = (jnp.asarray(problem.y), jnp.asarray(problem.weight), jnp.zeros((1, n)), jnp.zeros((0, n)))
     cold = []
     solve = None
     for _ in range(max(1, cold_runs)):

@@ -91,6 +91,13 @@ REGISTRY: tuple[Module, ...] = (
     ),
     Module("export", "export", "benchmarks.bench_export"),
     Module(
+        "batch",
+        "batched fits (issue 19 §3)",
+        "benchmarks.bench_batch",
+        timeout_s=3600.0,
+        default=False,
+    ),
+    Module(
         "page",
         "whole pages: throughput, memory, viewer (issue 17 §4)",
         "benchmarks.bench_page",

@@ -15,20 +15,23 @@ About a minute on two CPU cores (float64). Computed, not measured: rebuilding gi
 
 from __future__ import annotations
 
-import io
 import pathlib
-import sys
-import time
 from collections.abc import Callable
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
-from naraehon_fit.files import write_bytes_atomic
 from naraehon_fit.physics.rho_dt import N_FILL, N_PHI, N_TAU, rho_dt_hemispherical_average
 from naraehon_fit.physics.rho_dt_average_table import N_MU, TABLE_FILE
-from tools.build_rho_dt_table import LNM_EDGES, N, patch_nodes, values_to_coefs
+from tools.build_rho_dt_table import (
+    LNM_EDGES,
+    N,
+    evaluate_in_batches,
+    patch_nodes,
+    run_builder,
+    values_to_coefs,
+    write_table,
+)
 
 __all__ = ["ETA_EDGES", "build"]
 
@@ -64,30 +67,18 @@ def build(
     mm, ee = np.meshgrid(np.exp(patch_nodes(lnm_edges, n).ravel()), patch_nodes(eta_edges, n).ravel(), indexing="ij")
     flat = [mm.ravel(), ee.ravel()]
     f = jax.jit(lambda m, e: rho_dt_hemispherical_average(m, e, n_mu=N_MU))
-    out = np.empty(flat[0].size)
-    t0 = time.perf_counter()
-    for s in range(0, out.size, batch):
-        k = min(batch, out.size - s)
-        args = [jnp.asarray(np.pad(a[s : s + k], (0, batch - k), mode="edge"), jnp.float64) for a in flat]
-        out[s : s + k] = np.asarray(f(*args))[:k]
-        progress(f"rho_dt average table: {s + k}/{out.size} nodes, {time.perf_counter() - t0:.0f} s")
+    out = evaluate_in_batches(f, flat, batch, "rho_dt average table", progress)
     pm, pe = lnm_edges.size - 1, eta_edges.size - 1
     v = out.reshape(pm, n, pe, n).transpose(0, 2, 1, 3)  # (P_m, P_eta, n_m, n_eta)
     coefs = values_to_coefs(v, n)  # eta axis
     coefs = np.moveaxis(values_to_coefs(np.moveaxis(coefs, -2, -1), n), -1, -2)  # m axis
-    buf = io.BytesIO()
-    np.savez(buf, coefs=coefs, lnm_edges=lnm_edges, eta_edges=eta_edges, about=np.asarray(_about(n)))
-    target = pathlib.Path(DEFAULT_PATH if path is None else path)
-    write_bytes_atomic(target, buf.getvalue())
-    return target
+    arrays = {"coefs": coefs, "lnm_edges": lnm_edges, "eta_edges": eta_edges}
+    return write_table(DEFAULT_PATH if path is None else path, arrays, _about(n))
 
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m tools.build_rho_dt_average_table [PATH]``: rebuild the table (default: the package's file)."""
-    args = sys.argv[1:] if argv is None else argv
-    jax.config.update("jax_enable_x64", True)  # the quadrature runs in float64 (whatever NARAEHON_FIT_X64 says)
-    print(build(args[0] if args else None))
-    return 0
+    return run_builder(build, argv)
 
 
 if __name__ == "__main__":

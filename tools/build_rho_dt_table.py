@@ -28,7 +28,18 @@ from naraehon_fit.files import write_bytes_atomic
 from naraehon_fit.physics.rho_dt import N_FILL, N_PHI, N_TAU, rho_dt
 from naraehon_fit.physics.rho_dt_table import TABLE_FILE
 
-__all__ = ["ETA_EDGES", "LNM_EDGES", "THETA_SPLITS_DEG", "N", "build", "patch_nodes", "values_to_coefs"]
+__all__ = [
+    "ETA_EDGES",
+    "LNM_EDGES",
+    "THETA_SPLITS_DEG",
+    "N",
+    "build",
+    "evaluate_in_batches",
+    "patch_nodes",
+    "run_builder",
+    "values_to_coefs",
+    "write_table",
+]
 
 # Patch edges: polar angle (degrees, cos theta on [cos 75 deg, 1]), ln m and eta; N Chebyshev points per axis.
 THETA_SPLITS_DEG = (75.0, 60.0, 45.0, 0.0)
@@ -90,32 +101,50 @@ def build(
     cn, ln, en = patch_nodes(c_edges, n), patch_nodes(lnm_edges, n), patch_nodes(eta_edges, n)
     cc, mm, ee = np.meshgrid(cn.ravel(), np.exp(ln.ravel()), en.ravel(), indexing="ij")
     flat = [a.ravel() for a in (cc, mm, ee)]
-    f = jax.jit(lambda c, m, e: rho_dt(c, m, e))
+    out = evaluate_in_batches(jax.jit(lambda c, m, e: rho_dt(c, m, e)), flat, batch, "rho_dt table", progress)
+    pc, pm, pe = c_edges.size - 1, lnm_edges.size - 1, eta_edges.size - 1
+    v = out.reshape(pc, n, pm, n, pe, n).transpose(0, 2, 4, 1, 3, 5)  # (P_c, P_m, P_eta, n_c, n_m, n_eta)
+    coefs = values_to_coefs(v, n)  # eta axis
+    coefs = np.moveaxis(values_to_coefs(np.moveaxis(coefs, -2, -1), n), -1, -2)  # m axis
+    coefs = np.moveaxis(values_to_coefs(np.moveaxis(coefs, -3, -1), n), -1, -3)  # c axis
+    arrays = {"coefs": coefs, "c_edges": c_edges, "lnm_edges": lnm_edges, "eta_edges": eta_edges}
+    return write_table(DEFAULT_PATH if path is None else path, arrays, _about(n))
+
+
+def evaluate_in_batches(
+    f: Callable, flat: list[np.ndarray], batch: int, label: str, progress: Callable[[str], object]
+) -> np.ndarray:
+    """f(*flat) in float64, ``batch`` nodes per compiled call (the last batch padded), a progress line per batch."""
     out = np.empty(flat[0].size)
     t0 = time.perf_counter()
     for s in range(0, out.size, batch):
         k = min(batch, out.size - s)
         args = [jnp.asarray(np.pad(a[s : s + k], (0, batch - k), mode="edge"), jnp.float64) for a in flat]
         out[s : s + k] = np.asarray(f(*args))[:k]
-        progress(f"rho_dt table: {s + k}/{out.size} nodes, {time.perf_counter() - t0:.0f} s")
-    pc, pm, pe = c_edges.size - 1, lnm_edges.size - 1, eta_edges.size - 1
-    v = out.reshape(pc, n, pm, n, pe, n).transpose(0, 2, 4, 1, 3, 5)  # (P_c, P_m, P_eta, n_c, n_m, n_eta)
-    coefs = values_to_coefs(v, n)  # eta axis
-    coefs = np.moveaxis(values_to_coefs(np.moveaxis(coefs, -2, -1), n), -1, -2)  # m axis
-    coefs = np.moveaxis(values_to_coefs(np.moveaxis(coefs, -3, -1), n), -1, -3)  # c axis
+        progress(f"{label}: {s + k}/{out.size} nodes, {time.perf_counter() - t0:.0f} s")
+    return out
+
+
+def write_table(path: str | pathlib.Path, arrays: dict[str, np.ndarray], about: str) -> pathlib.Path:
+    """The arrays and the ``about`` text as an npz file, written atomically; the path written."""
     buf = io.BytesIO()
-    np.savez(buf, coefs=coefs, c_edges=c_edges, lnm_edges=lnm_edges, eta_edges=eta_edges, about=np.asarray(_about(n)))
-    target = pathlib.Path(DEFAULT_PATH if path is None else path)
+    np.savez(buf, **arrays, about=np.asarray(about))
+    target = pathlib.Path(path)
     write_bytes_atomic(target, buf.getvalue())
     return target
 
 
-def main(argv: list[str] | None = None) -> int:
-    """``python tools/build_rho_dt_table.py [PATH]``: rebuild the table (into PATH, default the package's file)."""
+def run_builder(build_fn: Callable, argv: list[str] | None) -> int:
+    """A builder's command line: ``[PATH]`` (default the package's file), the quadrature in float64."""
     args = sys.argv[1:] if argv is None else argv
     jax.config.update("jax_enable_x64", True)  # the quadrature runs in float64 (whatever NARAEHON_FIT_X64 says)
-    print(build(args[0] if args else None))
+    print(build_fn(args[0] if args else None))
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python tools/build_rho_dt_table.py [PATH]``: rebuild the table (into PATH, default the package's file)."""
+    return run_builder(build, argv)
 
 
 if __name__ == "__main__":

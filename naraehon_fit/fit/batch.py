@@ -62,6 +62,17 @@ def _split(out: dict[str, np.ndarray], i: int, cache: str) -> SolveOutput:
     return SolveOutput(**{**row, "best": int(row["best"])}, program_cache=cache)
 
 
+def _stacked_arguments(problems: Sequence[FitProblem], offsets: np.ndarray) -> tuple:
+    """The batched program's arguments: the stacked data and weights, the shared offsets, no extra starts."""
+    dtype = jnp.result_type(float)
+    return (
+        jnp.asarray(np.stack([p.y for p in problems]), dtype),
+        jnp.asarray(np.stack([p.weight for p in problems]), dtype),
+        jnp.asarray(offsets, dtype),
+        jnp.zeros((0, problems[0].param.size), dtype),
+    )
+
+
 def _one_result(problem: FitProblem, fit: FitOptions, out: SolveOutput, n_offsets: int, timings) -> FitResult:
     """One problem's :class:`FitResult` from its row, with :func:`fit_pigment`'s checks (FitFailed if unusable)."""
     n_starts = n_offsets + (fit.global_search.keep if search_enabled(problem, fit) else 0)
@@ -110,13 +121,7 @@ def fit_many(
     parts = ["batched solve", resolved, *_same_structure(problems, fit)]
     offsets = start_offsets(problems[0], fit.multistart, fit.seed)
     prepare_s = (time.perf_counter() - t0) / len(problems)
-    dtype = jnp.result_type(float)
-    args = (
-        jnp.asarray(np.stack([p.y for p in problems]), dtype),
-        jnp.asarray(np.stack([p.weight for p in problems]), dtype),
-        jnp.asarray(offsets, dtype),
-        jnp.zeros((0, problems[0].param.size), dtype),
-    )
+    args = _stacked_arguments(problems, offsets)
     if progress is not None:
         progress(f"solving {len(problems)} problems of {problems[0].param.size} parameters in one program")
     t1 = time.perf_counter()

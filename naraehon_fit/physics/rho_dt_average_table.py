@@ -23,15 +23,12 @@ coefficients are data shipped with the package (``naraehon_fit/data/rho_dt_avera
 
 from __future__ import annotations
 
-import functools
-import importlib.resources
-
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from naraehon_fit.physics.domain import check_range
-from naraehon_fit.physics.rho_dt_table import clenshaw, locate
+from naraehon_fit.physics.rho_dt_table import clenshaw, locate, read_table
 
 __all__ = ["N_MU", "TABLE_FILE", "average_table_domain", "rho_dt_average_table"]
 
@@ -40,11 +37,8 @@ TABLE_FILE = "rho_dt_average_table.npz"
 N_MU = 32
 
 
-@functools.cache
 def _table() -> dict[str, np.ndarray]:
-    ref = importlib.resources.files("naraehon_fit") / "data" / TABLE_FILE
-    with ref.open("rb") as fh, np.load(fh) as z:
-        return {k: np.asarray(z[k]) for k in z.files}
+    return read_table(TABLE_FILE)
 
 
 def average_table_domain() -> dict[str, tuple[float, float]]:

@@ -37,7 +37,7 @@ from jaxtyping import Array, ArrayLike, Float
 
 from naraehon_fit.physics.domain import check_range
 
-__all__ = ["clenshaw", "in_table_domain", "locate", "rho_dt_table", "table_domain"]
+__all__ = ["clenshaw", "in_table_domain", "locate", "read_table", "rho_dt_table", "table_domain"]
 
 TABLE_FILE = "rho_dt_table.npz"
 
@@ -47,10 +47,15 @@ _BATCH = 2048
 
 
 @functools.cache
-def _table() -> dict[str, np.ndarray]:
-    ref = importlib.resources.files("naraehon_fit") / "data" / TABLE_FILE
+def read_table(name: str) -> dict[str, np.ndarray]:
+    """The arrays of a table shipped in ``naraehon_fit/data`` (an npz file), read once per process."""
+    ref = importlib.resources.files("naraehon_fit") / "data" / name
     with ref.open("rb") as fh, np.load(fh) as z:
         return {k: np.asarray(z[k]) for k in z.files}
+
+
+def _table() -> dict[str, np.ndarray]:
+    return read_table(TABLE_FILE)
 
 
 def table_domain() -> dict[str, tuple[float, float]]:
