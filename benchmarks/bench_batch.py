@@ -9,7 +9,8 @@ wavelengths, its own options: global search, two solvers, three starts), with N 
 added to its spectra at the config's per-point std (numpy seed 0). Every program is compiled first (one untimed
 call per N and way); then each way is timed ``--runs`` times, the three ways in turn within each run, so that
 they share the machine's state. Reported: the median (min-max) wall time of the whole call, per series, the
-fits per second, and the batch's time over the loop's (the issue's target: <= 1/4 at N = 64).
+fits per second, and the batch's time over the loop's (the issue's target: <= 1/4 at N = 64). The vmapped way runs
+only up to N = ``--vmap-max`` (default 8; at 64 its first call alone takes many minutes here).
 """
 
 from __future__ import annotations
@@ -61,20 +62,20 @@ def _way(name: str):
     return lambda ss, model, fit: fit_many(ss, model, fit, mode=mode)
 
 
-def one_size(n: int, runs: int, smoke: bool) -> dict:
+def one_size(n: int, runs: int, smoke: bool, vmap_max: int) -> dict:
     ss, model, fit = series(n, smoke)
-    ways = {w: _way(w) for w in WAYS}
+    ways = {w: _way(w) for w in WAYS if w != WAYS[2] or n <= vmap_max}
     costs = {}
     for w, f in ways.items():  # compile (and check that every way fits every series)
         results = f(ss, model, fit)
         costs[w] = [getattr(r, "cost", float("nan")) for r in results]
-    times: dict[str, list[float]] = {w: [] for w in WAYS}
+    times: dict[str, list[float]] = {w: [] for w in ways}
     for _ in range(runs):
         for w, f in ways.items():
             t = time.perf_counter()
             f(ss, model, fit)
             times[w].append(time.perf_counter() - t)
-    agree = {w: max(abs(a - b) / abs(b) for a, b in zip(costs[w], costs[WAYS[0]], strict=True)) for w in WAYS[1:]}
+    agree = {w: max(abs(a - b) / abs(b) for a, b in zip(costs[w], costs[WAYS[0]], strict=True)) for w in list(ways)[1:]}
     return {"n": n, "times": times, "agree": agree}
 
 
@@ -86,24 +87,27 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--sizes", default="1,8,64")
+    ap.add_argument(
+        "--vmap-max", type=int, default=8, help="largest N also run vmapped (default 8: at 64 it takes minutes)"
+    )
     ap.add_argument("--smoke", action="store_true")
     a = ap.parse_args(argv)
     sizes = (1, 2) if a.smoke else tuple(int(s) for s in a.sizes.split(","))
     runs = 1 if a.smoke else a.runs
     warnings.simplefilter("ignore")
     before = load()
-    rows = [one_size(n, runs, a.smoke) for n in sizes]
+    rows = [one_size(n, runs, a.smoke, a.vmap_max) for n in sizes]
     print(f"Load average before {before}, after {load()}; {runs} timed runs per figure.\n")
     print("| N | way | wall s, median (min-max) | s per fit | fits per s | / loop |")
     print("|---|---|---|---|---|---|")
     for r in rows:
         base = statistics.median(r["times"][WAYS[0]])
-        for w in WAYS:
+        for w in r["times"]:
             ratio = statistics.median(r["times"][w]) / base
             print(f"| {r['n']} | {w} | {_fmt(r['times'][w], r['n'])} | {ratio:.2f} |")
     print()
     for w in WAYS[1:]:
-        worst = max(r["agree"][w] for r in rows)
+        worst = max(r["agree"].get(w, 0.0) for r in rows)
         print(f"Largest relative difference of a fit's cost under {w} from its own fit's: {worst:.1e}")
     return 0
 
