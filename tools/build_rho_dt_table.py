@@ -19,6 +19,7 @@ import pathlib
 import sys
 import time
 from collections.abc import Callable
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -128,7 +129,8 @@ def evaluate_in_batches(
 def write_table(path: str | pathlib.Path, arrays: dict[str, np.ndarray], about: str) -> pathlib.Path:
     """The arrays and the ``about`` text as an npz file, written atomically; the path written."""
     buf = io.BytesIO()
-    np.savez(buf, **arrays, about=np.asarray(about))
+    named: dict[str, Any] = {**arrays, "about": np.asarray(about)}  # (Any: pyright would match allow_pickle)
+    np.savez(buf, **named)
     target = pathlib.Path(path)
     write_bytes_atomic(target, buf.getvalue())
     return target
