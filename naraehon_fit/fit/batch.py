@@ -91,7 +91,7 @@ def fit_many(
     progress: Callable[[str], None] | None = None,
 ) -> list[FitResult | FitFailed]:
     """Fit N series of one structure at once (module docstring), each as :func:`~naraehon_fit.fit.fit_pigment`
-    would, in one vmapped program.
+    would, in one compiled program (:mod:`.batching`).
 
     Arguments:
         series: N grain series, each a list of measurements; every series measured alike (the same geometries
