@@ -108,6 +108,11 @@ def test_methods_and_the_hemispherical_reflectance():
     """method='auto' takes the table inside its domain; a hemispherical reflectance factor with the table agrees
     with the quadrature's."""
     assert float(rho_dt_hemispherical_average(0.3, 1.6, method="auto")) == float(rho_dt_average_table(0.3, 1.6))
+    with pytest.warns(UserWarning, match="paper"):
+        paper_quad = float(rho_dt_hemispherical_average(0.3, 1.6, "paper"))
+    with pytest.warns(UserWarning, match="paper"):
+        paper_tab = float(rho_dt_hemispherical_average(0.3, 1.6, "paper", method="table"))
+    assert paper_tab == pytest.approx(paper_quad, abs=1e-9)  # Eq. 8 as printed: the same rescaling of both
     with pytest.raises(ValueError, match="default orders"):
         rho_dt_hemispherical_average(0.3, 1.6, n_mu=16, method="table")
     with pytest.raises(ValueError, match="eta"):
