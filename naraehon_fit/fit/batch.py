@@ -23,9 +23,8 @@ import numpy as np
 
 from naraehon_fit.errors import FitFailed, FitWarning, InputError
 from naraehon_fit.fit.batching import BatchMode, batch_mode, over_problems
-from naraehon_fit.fit.global_search import search_enabled
 from naraehon_fit.fit.options import FitOptions, ModelOptions
-from naraehon_fit.fit.pipeline import raise_unless_lowest, raise_unless_usable, run_reports, solve_result, start_labels
+from naraehon_fit.fit.pipeline import checked_result
 from naraehon_fit.fit.problem import FitProblem, prepare
 from naraehon_fit.fit.result import FitResult
 from naraehon_fit.fit.solve import SolveOutput, make_solve, program_parts
@@ -71,15 +70,6 @@ def _stacked_arguments(problems: Sequence[FitProblem], offsets: np.ndarray) -> t
         jnp.asarray(offsets, dtype),
         jnp.zeros((0, problems[0].param.size), dtype),
     )
-
-
-def _one_result(problem: FitProblem, fit: FitOptions, out: SolveOutput, n_offsets: int, timings) -> FitResult:
-    """One problem's :class:`FitResult` from its row, with :func:`fit_pigment`'s checks (FitFailed if unusable)."""
-    n_starts = n_offsets + (fit.global_search.keep if search_enabled(problem, fit) else 0)
-    runs = run_reports(out, fit, n_starts, start_labels(out, fit, n_offsets, 0))
-    raise_unless_usable(out, runs, fit, n_starts)
-    raise_unless_lowest(out, runs, problem, fit)
-    return solve_result(problem, fit, out, runs, timings)
 
 
 def fit_many(
@@ -133,7 +123,7 @@ def fit_many(
     for i, problem in enumerate(problems):
         timings = {"prepare_s": prepare_s, "solve_s": solve_s}
         try:
-            result = _one_result(problem, fit, _split(out, i, info["program_cache"]), offsets.shape[0], timings)
+            result = checked_result(problem, fit, _split(out, i, info["program_cache"]), offsets.shape[0], 0, timings)
         except FitFailed as exc:
             results.append(exc)
             continue

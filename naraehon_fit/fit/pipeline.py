@@ -23,7 +23,15 @@ from naraehon_fit.fit.uncertainty import Covariance, covariance, quantities_with
 from naraehon_fit.physics.pigment import PigmentParameters
 from naraehon_fit.spectra.measurement import Measurement
 
-__all__ = ["fit_pigment", "raise_unless_lowest", "raise_unless_usable", "run_reports", "solve_result", "start_labels"]
+__all__ = [
+    "checked_result",
+    "fit_pigment",
+    "raise_unless_lowest",
+    "raise_unless_usable",
+    "run_reports",
+    "solve_result",
+    "start_labels",
+]
 
 
 def start_labels(out: SolveOutput, fit: FitOptions, n_offsets: int, n_extra: int) -> tuple[str, ...]:
@@ -254,6 +262,19 @@ def solve_result(
     )
 
 
+def checked_result(
+    problem: FitProblem, fit: FitOptions, out: SolveOutput, n_offsets: int, n_extra: int, timings: dict[str, float]
+) -> FitResult:
+    """A solve's :class:`FitResult` after the honesty checks: FitFailed unless its best run converged and no
+    other run or design point found a lower cost (``n_offsets`` offset starts and ``n_extra`` given starts came
+    before the global search's kept points)."""
+    n_starts = n_offsets + n_extra + (fit.global_search.keep if search_enabled(problem, fit) else 0)
+    runs = run_reports(out, fit, n_starts, start_labels(out, fit, n_offsets, n_extra))
+    raise_unless_usable(out, runs, fit, n_starts)
+    raise_unless_lowest(out, runs, problem, fit)
+    return solve_result(problem, fit, out, runs, timings)
+
+
 def fit_pigment(
     measurements: Sequence[Measurement],
     model: ModelOptions | None = None,
@@ -305,11 +326,7 @@ def fit_pigment(
     t1 = time.perf_counter()
     out = solve(problem, fit, offsets, starts)
     timings["solve_s"] = time.perf_counter() - t1
-    labels = start_labels(out, fit, offsets.shape[0], n_extra)
-    runs = run_reports(out, fit, n_starts, labels)
-    raise_unless_usable(out, runs, fit, n_starts)
-    raise_unless_lowest(out, runs, problem, fit)
-    result = solve_result(problem, fit, out, runs, timings)
+    result = checked_result(problem, fit, out, offsets.shape[0], n_extra, timings)
     for message in result.warnings:
         warnings.warn(message, FitWarning, stacklevel=2)
     return result
