@@ -147,4 +147,27 @@ def posterior_lines(post: Any) -> list[str]:
         lines.append(f"  {len(ident['fisher']['singular_directions'])} singular direction(s) of the Fisher information")
     if ident["at_bound"]:
         lines.append("  at a bound: " + ", ".join(f"{b['parameter']} ({b['bound']})" for b in ident["at_bound"]))
+    lines += _drift_lines(j.get("drift"))
     return lines
+
+
+def _drift_lines(drift: dict | None) -> list[str]:
+    """The screen lines for fit.json's ``posterior.drift`` (none when nothing drifted)."""
+    if not drift or not drift["drifting"]:
+        return []
+    d = drift["drift_sd"]
+    names = drift["drifting"]
+    shown = ", ".join(f"{n} ({d[n]:+.2f} sd)" if d[n] is not None else n for n in names[:5])
+    more = f" and {len(names) - 5} more" if len(names) > 5 else ""
+    lp = drift["log_prob_change"]
+    climb = "" if lp is None else f"; median ln p {lp:+.2f} from the first third to the last"
+    head = (
+        f"  still moving: {len(names)} parameter(s) drifted by > {drift['threshold_sd']:g} sd between the first and "
+        f"last third of the kept steps: {shown}{more}{climb}"
+    )
+    advice = (
+        "  their percentiles describe where the chain has been, not the posterior: raise "
+        "posterior.convergence.max_steps and continue the chain (--resume keeps the steps sampled so far), or "
+        "constrain these parameters (more grain sizes or geometries, a prior, or model.fixed)"
+    )
+    return [head, advice]

@@ -189,6 +189,9 @@ class PosteriorOptions(StrictModel):
         corr_threshold: pairs of sampled parameters with |correlation| above this are reported (default 0.95).
         fisher_rcond: singular values of the weighted Jacobian below this fraction of the largest are reported
             as singular directions of the Fisher information (default 1e-6).
+        drift_sd: a sampled parameter whose ensemble mean moved by more than this many of its standard deviations
+            between the first and the last third of the kept steps is reported as still drifting (default 0.5;
+            :mod:`naraehon_fit.posterior.drift`).
     """
 
     enabled: bool = True
@@ -210,6 +213,7 @@ class PosteriorOptions(StrictModel):
     prior_dominated: float = Field(default=0.5, gt=0, lt=1)
     corr_threshold: float = Field(default=0.95, gt=0, lt=1)
     fisher_rcond: float = Field(default=1e-6, gt=0, lt=1)
+    drift_sd: float = Field(default=0.5, gt=0, allow_inf_nan=False)
 
     @model_validator(mode="after")
     def _checks(self):

@@ -23,6 +23,7 @@ from naraehon_fit.fit import DESCRIPTIONS, UNITS
 from naraehon_fit.posterior.autocorr import integrated_time
 from naraehon_fit.posterior.chain import Chain
 from naraehon_fit.posterior.density import LogPosterior
+from naraehon_fit.posterior.drift import Drift, chain_drift
 from naraehon_fit.posterior.identifiability import identifiability, to_list
 from naraehon_fit.posterior.options import PosteriorOptions
 from naraehon_fit.posterior.priors import Prior
@@ -59,6 +60,7 @@ class PosteriorResult:
         wavelength_nm: the fit wavelengths.
         timings: seconds of the summary.
         fit: the least-squares result whose problem was sampled (a B-spline refit under ``auto``).
+        drift: the kept chain's drift between its first and last thirds (:mod:`naraehon_fit.posterior.drift`).
     """
 
     chain: Chain
@@ -77,6 +79,7 @@ class PosteriorResult:
     wavelength_nm: np.ndarray
     timings: dict
     fit: Any = None
+    drift: Drift | None = None
 
     @property
     def converged(self) -> bool:
@@ -114,6 +117,7 @@ class PosteriorResult:
                 for k, v in self.quantities.items()
             },
             "identifiability": self.identifiability,
+            "drift": None if self.drift is None else self.drift.to_json(),
             "sampler_statistics": c.extra,
             "timings": {**c.timings, **self.timings},
         }
@@ -274,4 +278,5 @@ def summarise(
         noise=noise,
         wavelength_nm=np.asarray(lp.problem.wavelength_nm),
         timings={"summary_s": time.perf_counter() - t0},
+        drift=chain_drift(post, chain.log_prob[discard:], names, opts.drift_sd),
     )

@@ -1,0 +1,84 @@
+"""The chain's drift between its first and last thirds (naraehon_fit.posterior.drift), against closed forms."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from naraehon_fit.cli.summary import _drift_lines
+from naraehon_fit.posterior.drift import chain_drift
+
+
+def _names(k: int) -> list[str]:
+    return [f"x{i}" for i in range(k)]
+
+
+def test_independent_draws_do_not_drift():
+    """iid N(0, 1) draws: |d| has sd sqrt(2 / (C N / 3)) = 0.0056 here; nothing is listed at 0.5 sd."""
+    rng = np.random.default_rng(1)
+    n, c, k = 6000, 32, 3
+    x = rng.standard_normal((n, c, k))
+    dr = chain_drift(x, -0.5 * np.sum(x * x, axis=-1), _names(k))
+    assert dr.drifting == []
+    assert np.all(np.abs(dr.drift_sd) < 8 * math.sqrt(2 / (c * n / 3)))
+    assert abs(dr.log_prob_change) < 0.05
+
+
+def test_a_linear_trend_drifts_by_its_closed_form():
+    """x = T t / N + N(0, 1): the thirds' means differ by 2T/3 and the kept sd is sqrt(1 + T^2/12), so
+    d = (2T/3) / sqrt(1 + T^2/12) (1.512 for T = 3); the untrended coordinates stay put."""
+    rng = np.random.default_rng(2)
+    n, c, trend = 9000, 16, 3.0
+    x = rng.standard_normal((n, c, 3))
+    x[:, :, 1] += trend * (np.arange(n) / n)[:, None]
+    lp = np.linspace(-20.0, -10.0, n)[:, None] + np.zeros((n, c))  # ln p rising through the run
+    dr = chain_drift(x, lp, ["a", "b", "c"])
+    expected = (2 * trend / 3) / math.sqrt(1 + trend**2 / 12)
+    assert dr.drift_sd[1] == pytest.approx(expected, abs=0.02)
+    assert dr.drifting == ["b"]
+    assert dr.log_prob_change == pytest.approx(20.0 / 3, abs=0.01)  # medians of the thirds: -50/3 and -10/3
+
+
+def test_a_slowly_mixing_stationary_chain_is_not_listed():
+    """AR(1) with rho = 0.98 (tau = 99 steps) started in its stationary law: |d| ~ sqrt(2 tau / (C N / 3)) = 0.04,
+    far below the 0.5 sd threshold, although such a chain needs many steps for the N > 50 tau rule."""
+    rng = np.random.default_rng(3)
+    n, c, rho = 20000, 16, 0.98
+    x = np.empty((n, c, 1))
+    x[0] = rng.standard_normal((c, 1))
+    e = rng.standard_normal((n, c, 1)) * math.sqrt(1 - rho**2)
+    for t in range(1, n):
+        x[t] = rho * x[t - 1] + e[t]
+    dr = chain_drift(x, np.zeros((n, c)), ["x"])
+    tau = (1 + rho) / (1 - rho)
+    assert abs(dr.drift_sd[0]) < 5 * math.sqrt(2 * tau / (c * n / 3))
+    assert dr.drifting == []
+
+
+def test_a_chain_too_short_for_thirds_claims_nothing():
+    dr = chain_drift(np.zeros((2, 4, 2)), np.zeros((2, 4)), ["a", "b"])
+    assert np.all(np.isnan(dr.drift_sd)) and dr.drifting == []
+    assert dr.to_json()["drift_sd"] == {"a": None, "b": None}
+
+
+def test_a_constant_coordinate_has_no_drift():
+    x = np.zeros((30, 4, 2))
+    x[:, :, 0] = 1.5
+    x[:, :, 1] = np.arange(30)[:, None]
+    dr = chain_drift(x, np.zeros((30, 4)), ["const", "ramp"], threshold=0.5)
+    assert dr.drift_sd[0] == 0.0 and dr.drifting == ["ramp"]
+
+
+def test_the_screen_says_which_parameters_moved_and_what_to_do():
+    rng = np.random.default_rng(4)
+    x = rng.standard_normal((3000, 8, 2))
+    x[:, :, 0] += np.linspace(0.0, 4.0, 3000)[:, None]
+    lines = _drift_lines(chain_drift(x, np.zeros((3000, 8)), ["eta", "beta"]).to_json())
+    assert len(lines) == 2
+    assert "eta (+" in lines[0] and "beta" not in lines[0]
+    assert "max_steps" in lines[1] and "--resume" in lines[1]
+    quiet = chain_drift(rng.standard_normal((3000, 8, 2)), np.zeros((3000, 8)), ["eta", "beta"])
+    assert _drift_lines(quiet.to_json()) == []
+    assert _drift_lines(None) == []
