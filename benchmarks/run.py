@@ -161,6 +161,15 @@ REGISTRY: tuple[Module, ...] = (
         default=False,
     ),
     Module(
+        "shipped_posteriors",
+        "posteriors of the shipped configs (issue 19 §5)",
+        "benchmarks.shipped_posteriors",
+        quick=("--only", "gunjo"),
+        runs_flag=None,
+        timeout_s=4 * 3600.0,
+        default=False,
+    ),
+    Module(
         "reliability",
         "reliability",
         "benchmarks.reliability",
