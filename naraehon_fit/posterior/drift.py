@@ -40,6 +40,8 @@ class Drift:
         threshold: |d_j| above which a coordinate is listed as drifting (``posterior.drift_sd``).
         log_prob_change: median ln p over the last third minus the median over the first third (nats).
         steps: the kept steps the thirds were taken from.
+        stationary_sd: per coordinate, sqrt(2 tau / (C N / 3)), the drift's typical size for a stationary chain
+            with the autocorrelation time tau given (NaN where none was).
     """
 
     names: tuple[str, ...]
@@ -47,6 +49,7 @@ class Drift:
     threshold: float
     log_prob_change: float
     steps: int
+    stationary_sd: np.ndarray
 
     @property
     def drifting(self) -> list[str]:
@@ -63,11 +66,13 @@ class Drift:
         return {
             "definition": (
                 "d = (mean over the last third of the kept steps - mean over the first third) / sd over the kept "
-                "steps, per sampled parameter; a stationary chain has |d| ~ sqrt(2 tau / (chains x steps / 3))"
+                "steps, per sampled parameter; a stationary chain has |d| ~ stationary_sd = sqrt(2 tau / (chains x "
+                "steps / 3))"
             ),
             "steps": self.steps,
             "threshold_sd": self.threshold,
             "drift_sd": {n: num(d) for n, d in zip(self.names, self.drift_sd)},
+            "stationary_sd": {n: num(d) for n, d in zip(self.names, self.stationary_sd)},
             "drifting": self.drifting,
             "log_prob_change": num(self.log_prob_change),
         }
@@ -77,13 +82,15 @@ def chain_drift(
     samples: Float[np.ndarray, "n_steps n_chains ndim"],
     log_prob: Float[np.ndarray, "n_steps n_chains"],
     names: Sequence[str],
-    threshold: float = 0.5,
+    threshold: float = 0.3,
+    tau: np.ndarray | None = None,
 ) -> Drift:
     """The drift of a kept chain (burn-in already dropped) between its first and last thirds (module docstring).
 
     **Arguments:** ``samples``: the kept steps, (n_steps, n_chains, ndim); ``log_prob``: ln p of each,
     (n_steps, n_chains); ``names``: the coordinates' names; ``threshold``: |d| above which a coordinate is listed as
-    drifting (standard deviations, > 0).
+    drifting (standard deviations, > 0); ``tau``: the coordinates' autocorrelation times (steps), for the drift a
+    stationary chain would show (optional).
 
     **Returns:** the :class:`Drift`. A chain of fewer than 3 steps has no thirds: every drift is NaN, and none is
     listed as drifting (nothing is known).
@@ -92,8 +99,10 @@ def chain_drift(
     lp = np.asarray(log_prob, dtype=np.float64)
     n = x.shape[0]
     third = n // 3
+    k = x.shape[-1]
+    expected = np.full(k, np.nan) if tau is None else np.sqrt(2 * np.asarray(tau, float) / max(x.shape[1] * third, 1))
     if third < 1:
-        return Drift(tuple(names), np.full(x.shape[-1], np.nan), float(threshold), float("nan"), n)
+        return Drift(tuple(names), np.full(k, np.nan), float(threshold), float("nan"), n, expected)
     first, last = x[:third], x[n - third :]
     sd = x.reshape(-1, x.shape[-1]).std(axis=0)
     diff = last.mean(axis=(0, 1)) - first.mean(axis=(0, 1))
@@ -101,4 +110,4 @@ def chain_drift(
     d = np.where(sd > 0, diff / np.where(sd > 0, sd, 1.0), 0.0)
     lp_first, lp_last = lp[:third][np.isfinite(lp[:third])], lp[n - third :][np.isfinite(lp[n - third :])]
     change = float(np.median(lp_last) - np.median(lp_first)) if lp_first.size and lp_last.size else float("nan")
-    return Drift(tuple(names), d, float(threshold), change, n)
+    return Drift(tuple(names), d, float(threshold), change, n, expected)

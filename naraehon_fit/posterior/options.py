@@ -190,7 +190,8 @@ class PosteriorOptions(StrictModel):
         fisher_rcond: singular values of the weighted Jacobian below this fraction of the largest are reported
             as singular directions of the Fisher information (default 1e-6).
         drift_sd: a sampled parameter whose ensemble mean moved by more than this many of its standard deviations
-            between the first and the last third of the kept steps is reported as still drifting (default 0.5;
+            between the first and the last third of the kept steps is reported as still drifting (default 0.3:
+            five times what a converged emcee run of 32 walkers shows at most, sqrt(6 / (50 x 32)) = 0.06;
             :mod:`naraehon_fit.posterior.drift`).
     """
 
@@ -213,7 +214,7 @@ class PosteriorOptions(StrictModel):
     prior_dominated: float = Field(default=0.5, gt=0, lt=1)
     corr_threshold: float = Field(default=0.95, gt=0, lt=1)
     fisher_rcond: float = Field(default=1e-6, gt=0, lt=1)
-    drift_sd: float = Field(default=0.5, gt=0, allow_inf_nan=False)
+    drift_sd: float = Field(default=0.3, gt=0, allow_inf_nan=False)
 
     @model_validator(mode="after")
     def _checks(self):

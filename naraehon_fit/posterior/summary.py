@@ -278,5 +278,5 @@ def summarise(
         noise=noise,
         wavelength_nm=np.asarray(lp.problem.wavelength_nm),
         timings={"summary_s": time.perf_counter() - t0},
-        drift=chain_drift(post, chain.log_prob[discard:], names, opts.drift_sd),
+        drift=chain_drift(post, chain.log_prob[discard:], names, opts.drift_sd, tau),
     )

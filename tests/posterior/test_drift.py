@@ -16,7 +16,7 @@ def _names(k: int) -> list[str]:
 
 
 def test_independent_draws_do_not_drift():
-    """iid N(0, 1) draws: |d| has sd sqrt(2 / (C N / 3)) = 0.0056 here; nothing is listed at 0.5 sd."""
+    """iid N(0, 1) draws: |d| has sd sqrt(2 / (C N / 3)) = 0.0056 here; nothing is listed at the default 0.3 sd."""
     rng = np.random.default_rng(1)
     n, c, k = 6000, 32, 3
     x = rng.standard_normal((n, c, k))
@@ -43,7 +43,7 @@ def test_a_linear_trend_drifts_by_its_closed_form():
 
 def test_a_slowly_mixing_stationary_chain_is_not_listed():
     """AR(1) with rho = 0.98 (tau = 99 steps) started in its stationary law: |d| ~ sqrt(2 tau / (C N / 3)) = 0.04,
-    far below the 0.5 sd threshold, although such a chain needs many steps for the N > 50 tau rule."""
+    far below the default 0.3 sd threshold, although such a chain needs many steps for the N > 50 tau rule."""
     rng = np.random.default_rng(3)
     n, c, rho = 20000, 16, 0.98
     x = np.empty((n, c, 1))
@@ -51,10 +51,12 @@ def test_a_slowly_mixing_stationary_chain_is_not_listed():
     e = rng.standard_normal((n, c, 1)) * math.sqrt(1 - rho**2)
     for t in range(1, n):
         x[t] = rho * x[t - 1] + e[t]
-    dr = chain_drift(x, np.zeros((n, c)), ["x"])
     tau = (1 + rho) / (1 - rho)
-    assert abs(dr.drift_sd[0]) < 5 * math.sqrt(2 * tau / (c * n / 3))
+    dr = chain_drift(x, np.zeros((n, c)), ["x"], tau=np.array([tau]))
+    assert dr.stationary_sd[0] == pytest.approx(math.sqrt(2 * tau / (c * (n // 3))), rel=1e-12)
+    assert abs(dr.drift_sd[0]) < 5 * dr.stationary_sd[0]
     assert dr.drifting == []
+    assert dr.to_json()["stationary_sd"]["x"] == pytest.approx(dr.stationary_sd[0])
 
 
 def test_a_chain_too_short_for_thirds_claims_nothing():
