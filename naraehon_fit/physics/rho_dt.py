@@ -50,7 +50,7 @@ from jaxtyping import Array, ArrayLike, Float
 from naraehon_fit.physics.domain import check_range
 from naraehon_fit.physics.fresnel import fresnel_unchecked
 from naraehon_fit.physics.microfacet import Normalization, check_normalization
-from naraehon_fit.physics.rho_dt_average_table import N_MU, rho_dt_average_table
+from naraehon_fit.physics.rho_dt_average_table import N_MU, average_table_domain, rho_dt_average_table
 from naraehon_fit.physics.rho_dt_table import rho_dt_table, table_domain
 
 Method = Literal["quadrature", "table", "auto"]
@@ -280,20 +280,19 @@ def rho_dt(
     return 1.0 - (factor * math.pi) * _reflected_fraction(c, m, e, n_tau, n_phi, n_fill)
 
 
-def _table_applies(cos_theta: ArrayLike, eta: ArrayLike) -> bool:
-    """Whether cos_theta and eta are concrete and inside the table's domain (``method="auto"``)."""
+def _concrete_within(x: ArrayLike, interval: tuple[float, float]) -> bool:
+    """Whether ``x`` is concrete (not traced), not empty and inside the closed ``interval``."""
     try:
-        c = np.asarray(cos_theta, dtype=np.float64)
-        e = np.asarray(eta, dtype=np.float64)
+        v = np.asarray(x, dtype=np.float64)
     except (TypeError, jax.errors.TracerArrayConversionError):
         return False
+    return bool(v.size and np.all((v >= interval[0]) & (v <= interval[1])))
+
+
+def _table_applies(cos_theta: ArrayLike, eta: ArrayLike) -> bool:
+    """Whether cos_theta and eta are concrete and inside the rho_dt table's domain (``method="auto"``)."""
     d = table_domain()
-    return bool(
-        c.size
-        and e.size
-        and np.all((c >= d["cos_theta"][0]) & (c <= d["cos_theta"][1]))
-        and np.all((e >= d["eta"][0]) & (e <= d["eta"][1]))
-    )
+    return _concrete_within(cos_theta, d["cos_theta"]) and _concrete_within(eta, d["eta"])
 
 
 def rho_dt_hemispherical_average(
@@ -334,7 +333,7 @@ def rho_dt_hemispherical_average(
     if method not in ("quadrature", "table", "auto"):
         raise ValueError(f"method {method!r}: valid values are 'quadrature', 'table' and 'auto'")
     if method == "auto":
-        method = "table" if defaults and _table_applies(1.0, eta) else "quadrature"
+        method = "table" if defaults and _concrete_within(eta, average_table_domain()["eta"]) else "quadrature"
     if method == "table":
         if not defaults:
             raise ValueError("method='table' tabulates the default orders; pass method='quadrature' with other orders")
