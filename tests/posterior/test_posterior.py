@@ -28,6 +28,7 @@ from naraehon_fit.errors import InputError
 from naraehon_fit.posterior.cases import TRUTH_SMALL, small_problem
 from naraehon_fit.posterior.checkpoint import CheckpointBackend
 from naraehon_fit.posterior.density import make_log_posterior
+from naraehon_fit.posterior.drift import chain_drift
 from naraehon_fit.posterior.emcee import run_emcee
 from naraehon_fit.posterior.nuts import run_nuts
 from naraehon_fit.posterior.options import PosteriorOptions
@@ -308,6 +309,11 @@ def test_emcee_converges_to_exact_posterior():
         assert abs(res["mean"][i] - m) < 5 * err, (i, res["mean"][i], m, err)
         assert abs(res["sd"][i] / s - 1) < 5 / math.sqrt(res["ess"][i]) + 0.02
     assert 0.2 < np.mean(chain.acceptance) < 0.9
+    # a converged chain has stopped travelling: its drift stays at the stationary level (posterior/drift.py)
+    d = int(res["discard"])
+    drift = chain_drift(chain.samples[d:], chain.log_prob[d:], ["a", "b", "c"], tau=res["tau"])
+    assert drift.drifting == [], drift.to_json()
+    assert np.all(np.abs(drift.drift_sd) < 5 * drift.stationary_sd), drift.to_json()
 
 
 def summarise_gauss(lp, chain, opts):
