@@ -152,7 +152,17 @@ def test_registry_names_every_benchmark_module():
     import pathlib
 
     here = pathlib.Path(run.__file__).parent
-    prefixes = ("bench_", "sbc", "stress", "scipy_", "recovery.", "global_fit", "real_series", "reliability", "shipped_")
+    prefixes = (
+        "bench_",
+        "sbc",
+        "stress",
+        "scipy_",
+        "recovery.",
+        "global_fit",
+        "real_series",
+        "reliability",
+        "shipped_",
+    )
     modules = {p.stem for p in here.glob("*.py") if (p.stem + ".").startswith(prefixes)}
     registered = {m.module.split(".")[1] for m in run.REGISTRY}
     assert modules <= registered, modules - registered
