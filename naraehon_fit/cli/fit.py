@@ -21,7 +21,7 @@ from rich.markup import escape
 from rich.status import Status
 
 from naraehon_fit.cli.messages import print_error
-from naraehon_fit.cli.summary import posterior_lines, summary_tables
+from naraehon_fit.cli.summary import posterior_lines, posterior_verdict, summary_tables
 from naraehon_fit.config import Config, load_config
 from naraehon_fit.errors import FitFailed, FitWarning, InputError
 from naraehon_fit.fit import (
@@ -123,7 +123,7 @@ def main(argv: Sequence[str], *, t_start: float) -> int:
     _print_summary(Console(quiet=args.quiet), outcome, t_start)
     post = outcome.posterior
     if post is not None and not post.converged:
-        print_error(PROG, "the posterior did not converge", post.chain.reason)
+        print_error(PROG, "the posterior did not converge", f"{post.chain.reason}\n{posterior_verdict(post)}")
         return 3
     return 0
 

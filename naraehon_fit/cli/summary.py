@@ -12,7 +12,7 @@ from rich.table import Table
 
 from naraehon_fit.fit import CrossValidation, FitResult, ModelChoice
 
-__all__ = ["posterior_lines", "summary_tables"]
+__all__ = ["posterior_lines", "posterior_verdict", "summary_tables"]
 
 
 def summary_tables(
@@ -171,3 +171,24 @@ def _drift_lines(drift: dict | None) -> list[str]:
         "constrain these parameters (more grain sizes or geometries, a prior, or model.fixed)"
     )
     return [head, advice]
+
+
+def posterior_verdict(post: Any) -> str:
+    """What an unconverged posterior (a :class:`~naraehon_fit.PosteriorResult`) needs, in words, from its drift
+    (:mod:`naraehon_fit.posterior.drift`) and its largest tau: the line after the stopping rule's verdict."""
+    j = post.to_json()
+    drift = j.get("drift")
+    taus = [v for v in j["tau"].values() if v is not None]
+    need = f"about {50 * max(taus) + j['discard']:,.0f} steps in all" if taus else "more steps"
+    if drift and drift["drifting"]:
+        return (
+            f"the chain was still travelling ({len(drift['drifting'])} parameter(s) drifted by more than "
+            f"{drift['threshold_sd']:g} sd, listed above): its percentiles are not the posterior's. At the present "
+            f"tau it needs {need}: raise posterior.convergence.max_steps and rerun with --resume, or constrain the "
+            "drifting parameters"
+        )
+    return (
+        "the chain was not travelling (no parameter drifted by more than "
+        f"{drift['threshold_sd'] if drift else 0.3:g} sd): it mixes slowly where it is. At the present tau it needs "
+        f"{need}: raise posterior.convergence.max_steps and rerun with --resume"
+    )

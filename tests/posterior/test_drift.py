@@ -84,3 +84,30 @@ def test_the_screen_says_which_parameters_moved_and_what_to_do():
     quiet = chain_drift(rng.standard_normal((3000, 8, 2)), np.zeros((3000, 8)), ["eta", "beta"])
     assert _drift_lines(quiet.to_json()) == []
     assert _drift_lines(None) == []
+
+
+class _Post:
+    """A stand-in for a PosteriorResult: only its fit.json section is read."""
+
+    def __init__(self, drifting: bool):
+        x = np.random.default_rng(5).standard_normal((900, 8, 2))
+        if drifting:
+            x[:, :, 1] += np.linspace(0.0, 4.0, 900)[:, None]
+        self._j = {
+            "tau": {"eta": 120.0, "beta": 300.0},
+            "discard": 600,
+            "drift": chain_drift(x, np.zeros((900, 8)), ["eta", "beta"]).to_json(),
+        }
+
+    def to_json(self) -> dict:
+        return self._j
+
+
+def test_the_exit_message_says_whether_the_chain_was_travelling_and_how_long_it_needs():
+    """50 x the largest tau after the burn-in: 50 x 300 + 600 = 15,600 steps in all."""
+    from naraehon_fit.cli.summary import posterior_verdict
+
+    moving = posterior_verdict(_Post(drifting=True))
+    assert "still travelling (1 parameter(s)" in moving and "15,600 steps" in moving and "--resume" in moving
+    still = posterior_verdict(_Post(drifting=False))
+    assert "not travelling" in still and "15,600 steps" in still

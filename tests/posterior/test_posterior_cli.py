@@ -55,11 +55,13 @@ def test_cli_posterior_cap_exit_status_and_resume(tmp_path):
     r = _run("--config", str(cfg))
     assert r.returncode == 3, r.stdout[-2000:] + r.stderr[-2000:]
     assert "did not converge" in r.stderr
+    assert "travelling" in r.stderr and "steps in all" in r.stderr  # the drift's verdict and the steps it needs
     out = tmp_path / "out"
     doc = json.loads((out / "fit.json").read_text())
     post = doc["posterior"]
     assert post["converged"] is False and "step cap" in post["status"]
     assert post["sampler"] == "emcee" and post["steps"] == 100
+    assert set(post["drift"]["drift_sd"]) == set(post["tau"])
     for key in ("tau", "ess", "acceptance_fraction", "identifiability", "quantities"):
         assert key in post
     q = post["quantities"]["sigma_a"]
