@@ -123,7 +123,8 @@ def main(argv: Sequence[str], *, t_start: float) -> int:
     _print_summary(Console(quiet=args.quiet), outcome, t_start)
     post = outcome.posterior
     if post is not None and not post.converged:
-        print_error(PROG, "the posterior did not converge", f"{post.chain.reason}\n{posterior_verdict(post)}")
+        multiple = inputs.config.posterior.convergence.min_tau_multiple
+        print_error(PROG, "the posterior did not converge", f"{post.chain.reason}\n{posterior_verdict(post, multiple)}")
         return 3
     return 0
 

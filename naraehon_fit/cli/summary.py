@@ -173,22 +173,24 @@ def _drift_lines(drift: dict | None) -> list[str]:
     return [head, advice]
 
 
-def posterior_verdict(post: Any) -> str:
+def posterior_verdict(post: Any, min_tau_multiple: float = 50.0) -> str:
     """What an unconverged posterior (a :class:`~naraehon_fit.PosteriorResult`) needs, in words, from its drift
-    (:mod:`naraehon_fit.posterior.drift`) and its largest tau: the line after the stopping rule's verdict."""
+    (:mod:`naraehon_fit.posterior.drift`) and its largest tau: the line after the stopping rule's verdict.
+    ``min_tau_multiple``: the stopping rule's N > multiple x tau (``posterior.convergence.min_tau_multiple``)."""
     j = post.to_json()
     drift = j.get("drift")
     taus = [v for v in j["tau"].values() if v is not None]
-    need = f"about {50 * max(taus) + j['discard']:,.0f} steps in all" if taus else "more steps"
-    if drift and drift["drifting"]:
+    need = f"about {min_tau_multiple * max(taus) + j['discard']:,.0f} steps in all" if taus else "more steps"
+    advice = f"At the present tau it needs {need}: raise posterior.convergence.max_steps and rerun with --resume"
+    if not drift:
+        return advice
+    if drift["drifting"]:
         return (
             f"the chain was still travelling ({len(drift['drifting'])} parameter(s) drifted by more than "
-            f"{drift['threshold_sd']:g} sd, listed above): its percentiles are not the posterior's. At the present "
-            f"tau it needs {need}: raise posterior.convergence.max_steps and rerun with --resume, or constrain the "
-            "drifting parameters"
+            f"{drift['threshold_sd']:g} sd, listed above): its percentiles are not the posterior's. {advice}, or "
+            "constrain the drifting parameters"
         )
     return (
-        "the chain was not travelling (no parameter drifted by more than "
-        f"{drift['threshold_sd'] if drift else 0.3:g} sd): it mixes slowly where it is. At the present tau it needs "
-        f"{need}: raise posterior.convergence.max_steps and rerun with --resume"
+        f"the chain was not travelling (no parameter drifted by more than {drift['threshold_sd']:g} sd): it mixes "
+        f"slowly where it is. {advice}"
     )

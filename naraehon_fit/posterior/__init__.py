@@ -3,7 +3,8 @@
 * :mod:`.options`: the ``posterior:`` section of a config; :mod:`.priors`: the priors on theta;
 * :mod:`.density`: ln p(theta | y) and the samplers' start; :mod:`.autocorr`: tau and R-hat;
 * :mod:`.emcee` (the driver), :mod:`.moves` (its proposals), :mod:`.checkpoint` (its HDF5 file); :mod:`.nuts`;
-* :mod:`.summary` (with :mod:`.identifiability` and :mod:`.drift`), :mod:`.plots` (corner.png), :mod:`.run` (the whole step);
+* :mod:`.summary` (with :mod:`.identifiability` and :mod:`.drift`), :mod:`.plots` (corner.png), :mod:`.run` (the
+  whole step);
 * :mod:`.cases`: small SYNTHETIC problems for tests and benchmarks.
 
 ``run_emcee`` and ``run_nuts`` load on first use: their modules import emcee and blackjax, which

@@ -104,7 +104,7 @@ def chain_drift(
     if third < 1:
         return Drift(tuple(names), np.full(k, np.nan), float(threshold), float("nan"), n, expected)
     first, last = x[:third], x[n - third :]
-    sd = x.reshape(-1, x.shape[-1]).std(axis=0)
+    sd = x.reshape(-1, k).std(axis=0)
     diff = last.mean(axis=(0, 1)) - first.mean(axis=(0, 1))
     # a coordinate that never moved (sd 0) has not drifted either
     d = np.where(sd > 0, diff / np.where(sd > 0, sd, 1.0), 0.0)
