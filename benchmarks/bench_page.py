@@ -7,12 +7,15 @@ All on SYNTHETIC pages (:mod:`naraehon_fit.page.synthetic`): 16 bands (420-680 n
   them twice under other names: the per-pixel cost depends on the number of entries, not on what they hold);
   one warm-up map, then ``--runs`` maps; pixels per second of the tiles' phase (median, range) and the one-off
   tabulation per page (``prepare_s``). Then the same page on ``local:2`` (2 single-threaded worker processes).
-  Accuracy is reported on the same page with the 4 distinct pigments (pigment right, median grain error).
+  Accuracy is reported on the same page with the 4 distinct pigments (pigment right, median grain error), and on
+  a page of the same layout painted with the 4 REAL pigments (``make_page(pigment_set="real")``: the shipped
+  library fitted to the USGS grain series of malachite, hematite, glauconite and cuprite).
 * **memory**: ``fit-pigment map`` as a child process on pages of ``--memory-mp`` megapixels (the larger pages tile
   the 1-megapixel page's frames, so the pixels repeat; the work per pixel does not), its own peak RSS (VmHWM).
 * **viewer**: a 2048 x 2048 map (the throughput page's maps tiled) in ``fit-pigment view``'s page, frames per
   second while the light moves (``requestAnimationFrame``, ``gl.finish`` each frame), ``--runs`` times; headless
-  Chromium renders WebGL2 with SwiftShader (the CPU), as on a machine without a GPU.
+  Chromium renders WebGL2 with SwiftShader (the CPU), as on a machine without a GPU. Beside each run, in the same
+  page and window, the floor: the same canvas only cleared each frame (what the browser's compositor allows).
 
     python -m benchmarks.bench_page [--runs 5] [--size 512] [--memory-mp 1,16] [--smoke]
 """
@@ -53,20 +56,37 @@ def _page(folder: pathlib.Path, size: int, *, six: bool, tile: int = 128) -> pat
     return out
 
 
+def _accuracy(folder: pathlib.Path, cfg_path: pathlib.Path) -> tuple[float, float]:
+    """(fraction of pixels with the right pigment, median relative grain-size error) of a page mapped afresh."""
+    from naraehon_fit.page import PageStore, load_page_config, map_page
+
+    store = PageStore.open(map_page(load_page_config(cfg_path), restart=True).store)
+    truth = np.load(folder / "truth.npz")
+    m = truth["mask"]
+    acc = float(np.mean(store.read("pigment")[m] == truth["pigment"][m]))
+    return acc, float(np.median(np.abs(store.read("grain_size_um")[m] / truth["grain_size_um"][m] - 1)))
+
+
+def _real_page(folder: pathlib.Path, size: int) -> pathlib.Path:
+    """The same page painted with the real pigments (the shipped library fitted to the USGS grain series)."""
+    from naraehon_fit.page.synthetic import make_page, write_page
+
+    page = make_page(size, size, n_regions=max(12, size // 16), seed=7, pigment_set="real")
+    cfg = write_page(folder, page, "tiff")
+    cfg.write_text(cfg.read_text().replace("chunk: {rows: 32, cols: 32}", "chunk: {rows: 128, cols: 128}"))
+    return cfg
+
+
 def _stats(v: list[float]) -> str:
     return f"{statistics.median(v):,.0f} [{min(v):,.0f}-{max(v):,.0f}]"
 
 
 def throughput(folder: pathlib.Path, size: int, runs: int) -> list[str]:
-    from naraehon_fit.page import PageStore, load_page_config, map_page
+    from naraehon_fit.page import load_page_config, map_page
 
-    cfg4 = load_page_config(_page(folder, size, six=False))
-    first = map_page(cfg4, restart=True)
-    truth = np.load(folder / "truth.npz")
-    store = PageStore.open(first.store)
-    m = truth["mask"]
-    acc = float(np.mean(store.read("pigment")[m] == truth["pigment"][m]))
-    err = float(np.median(np.abs(store.read("grain_size_um")[m] / truth["grain_size_um"][m] - 1)))
+    acc, err = _accuracy(folder, _page(folder, size, six=False))
+    real = folder / "real"
+    acc_real, err_real = _accuracy(real, _real_page(real, size))
     cfg6 = load_page_config(_page(folder, size, six=True))
     map_page(cfg6, restart=True)  # warm-up: compiles the 6-entry program
     rate, prep = [], []
@@ -86,6 +106,11 @@ def throughput(folder: pathlib.Path, size: int, runs: int) -> list[str]:
         "|---|---|",
         f"| accuracy, 4 distinct pigments: pigment right | {acc:.4f} of pixels (target >= 0.99) |",
         f"| accuracy: median grain-size error | {err:.4f} (target <= 0.10) |",
+        (
+            f"| accuracy, 4 REAL pigments (the shipped library fitted to the USGS grain series): pigment right | "
+            f"{acc_real:.4f} of pixels (target >= 0.99) |"
+        ),
+        f"| accuracy, real pigments: median grain-size error | {err_real:.4f} (target <= 0.10) |",
         f"| in-process, 6 entries: pixels/s, median [range] of {runs} | {_stats(rate)} (target >= 20,000) |",
         f"| tabulation per page (prepare_s), median of {runs} | {statistics.median(prep):.1f} s |",
         (
@@ -190,11 +215,17 @@ def viewer_fps(folder: pathlib.Path, runs: int, side: int = 2048) -> list[str]:
 
     if None in chromium_paths():
         return ["Viewer: NOT MEASURED (Debian's chromium and chromium-driver are not installed)."]
-    rows = ["| window (canvas = window less the 230 px panel) | frames per second, median [range] |", "|---|---|"]
+    rows = [
+        (
+            "| window (canvas = window less the 230 px panel) | viewer, frames per second, median [range] | "
+            "floor: the same canvas only cleared, frames per second |"
+        ),
+        "|---|---|---|",
+    ]
     version = "?"
     for w, h in ((1280, 800), (1920, 1080), (side + 230, side)):
-        fps, version = _fps(html, (w, h), runs)
-        rows.append(f"| {w} x {h} | {statistics.median(fps):.1f} [{min(fps):.1f}-{max(fps):.1f}] |")
+        fps, floor, version = _fps(html, (w, h), runs)
+        rows.append(f"| {w} x {h} | {_fps_stats(fps)} | {_fps_stats(floor)} |")
     return [
         (
             f"Viewer: a {side} x {side} map, page of {html.stat().st_size / 1e6:.1f} MB written in {build_s:.1f} s; "
@@ -206,7 +237,11 @@ def viewer_fps(folder: pathlib.Path, runs: int, side: int = 2048) -> list[str]:
     ]
 
 
-def _fps(html: pathlib.Path, window: tuple[int, int], runs: int) -> tuple[list[float], str]:
+def _fps_stats(v: list[float]) -> str:
+    return f"{statistics.median(v):.1f} [{min(v):.1f}-{max(v):.1f}]"
+
+
+def _fps(html: pathlib.Path, window: tuple[int, int], runs: int) -> tuple[list[float], list[float], str]:
     from naraehon_fit.page.browser import headless_chromium
 
     d = headless_chromium(window)
@@ -216,11 +251,12 @@ def _fps(html: pathlib.Path, window: tuple[int, int], runs: int) -> tuple[list[f
             if d.execute_script("return document.getElementById('status').textContent"):
                 break
             time.sleep(0.1)
-        fps = [
-            float(d.execute_async_script("window.viewer.measureFps(3000).then(arguments[arguments.length-1])"))
-            for _ in range(runs)
-        ]
-        return fps, str(d.capabilities.get("browserVersion", "?"))
+        script = "window.viewer.measureFps(3000, {}).then(arguments[arguments.length-1])"
+        fps, floor = [], []
+        for _ in range(runs):  # interleaved: the two see the same load
+            fps.append(float(d.execute_async_script(script.format("false"))))
+            floor.append(float(d.execute_async_script(script.format("true"))))
+        return fps, floor, str(d.capabilities.get("browserVersion", "?"))
     finally:
         d.quit()
 

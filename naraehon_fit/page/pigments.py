@@ -1,9 +1,12 @@
 """The pigments that may be on a page: each a forward model of its grain size (:class:`naraehon_fit.FittedModel`),
-from a fit.json, an exported library, or the truth of a shipped SYNTHETIC example pigment."""
+from a fit.json, an exported library, the truth of a shipped SYNTHETIC example pigment, or the shipped library of
+REAL pigments fitted to the USGS grain series (:data:`REAL_LIBRARY`, built by ``tools/build_real_pigment_library.py``)."""
 
 from __future__ import annotations
 
 import dataclasses
+import importlib.resources
+import pathlib
 from typing import Any
 
 import numpy as np
@@ -14,7 +17,20 @@ from naraehon_fit.fit.predict import FittedModel, load_fit
 from naraehon_fit.page.config import PageConfig
 from naraehon_fit.physics.geometry import Geometry
 
-__all__ = ["PagePigment", "library_models", "model_from_dict", "model_to_dict", "synthetic_model"]
+__all__ = [
+    "REAL_LIBRARY",
+    "PagePigment",
+    "library_file_models",
+    "library_models",
+    "model_from_dict",
+    "model_to_dict",
+    "real_library_path",
+    "synthetic_model",
+]
+
+#: the shipped library of REAL pigments (package data): fitted by fit-pigment to the USGS Spectral Library 7 grain
+#: series (malachite HS254, hematite GDS69, glauconite HS313, cuprite HS127); fitted parameters, not measurements
+REAL_LIBRARY = "real_pigments.json"
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -101,6 +117,31 @@ def library_models(cfg: PageConfig) -> list[PagePigment]:
     return out
 
 
+def real_library_path() -> pathlib.Path:
+    """The shipped library of REAL pigments (:data:`REAL_LIBRARY`) on disk."""
+    return pathlib.Path(str(importlib.resources.files("naraehon_fit").joinpath("data", REAL_LIBRARY)))
+
+
+def library_file_models(path: pathlib.Path, wanted: list[str] | None = None) -> list[PagePigment]:
+    """The pigments ``wanted`` (all by default, in the file's order) of an exported library file at ``path``.
+
+    **Raises:** :class:`InputError` naming the file if it selects no pigment; ``KeyError`` (the name) if a wanted
+    pigment is not in it.
+    """
+    from naraehon_fit.library import load
+
+    lib = load(path)
+    digest = sha256_file(path)
+    out = []
+    for n in lib.pigments if wanted is None else wanted:
+        entry = lib.pigment(n)
+        model = _library_entry_model(entry, str(path))
+        out.append(PagePigment(n, model, f"{path} sha256:{digest}", bool(entry.get("synthetic", False))))
+    if not out:
+        raise InputError("the library selects no pigment", file=str(path))
+    return out
+
+
 def _from_library(cfg: PageConfig, i: int) -> list[PagePigment]:
     from naraehon_fit.library import load
 
@@ -111,15 +152,7 @@ def _from_library(cfg: PageConfig, i: int) -> list[PagePigment]:
     missing = [n for n in wanted if n not in lib.pigments]
     if missing:
         raise cfg.error(f"{missing} not in {path}; it holds {lib.pigments}", "library", i, "pigments")
-    digest = sha256_file(path)
-    out = []
-    for n in wanted:
-        entry = lib.pigment(n)
-        model = _library_entry_model(entry, str(path))
-        out.append(PagePigment(n, model, f"{path} sha256:{digest}", bool(entry.get("synthetic", False))))
-    if not out:
-        raise InputError("the library selects no pigment", file=str(path))
-    return out
+    return library_file_models(path, list(wanted))
 
 
 def model_to_dict(model: FittedModel) -> dict[str, Any]:

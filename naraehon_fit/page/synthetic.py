@@ -1,10 +1,14 @@
-"""A SYNTHETIC test page (``fit-pigment synth-page --out DIR``): regions of the shipped example pigments at
-varying grain sizes, rendered by the model under several lights with noise, written as raw camera frames with
-white and dark references, together with the truth maps and a page config that maps it.
+"""A SYNTHETIC test page (``fit-pigment synth-page --out DIR [--pigments synthetic|real]``): regions of shipped
+pigments at varying grain sizes, rendered by the model under several lights with noise, written as raw camera
+frames with white and dark references, together with the truth maps and a page config that maps it.
 
 How it is made (also written into its README.md, its files' metadata and truth.npz):
 
-* the pigments are the truths of the shipped SYNTHETIC example set (:mod:`naraehon_fit.spectra.synth`);
+* the pigments are one of :data:`PIGMENT_SETS`: the truths of the shipped SYNTHETIC example set
+  (:mod:`naraehon_fit.spectra.synth`; ``synthetic``, the default), or the models fitted to the REAL USGS grain
+  series of malachite, hematite, glauconite and cuprite (``real``: the shipped library
+  ``naraehon_fit/data/real_pigments.json``, copied beside the page; the page is still SYNTHETIC, its pigments' models
+  are fits of real measurements);
 * the page is split into Voronoi regions, one pigment each; within a region the grain size varies log-linearly
   along the columns over ``grain_range_um``; a one-pixel-wide paper border between regions is masked out;
 * the exposure scale varies smoothly (0.875 at the corners to 1 at the centre: vignetting, paper tilt);
@@ -18,21 +22,77 @@ from __future__ import annotations
 
 import dataclasses
 import pathlib
-from collections.abc import Sequence
+import shutil
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from naraehon_fit.errors import InputError
 from naraehon_fit.files import write_atomic, write_text_atomic
-from naraehon_fit.page.pigments import PagePigment, synthetic_model
+from naraehon_fit.page.pigments import PagePigment, library_file_models, real_library_path, synthetic_model
 from naraehon_fit.page.tables import camera_geometry, pigment_spectra
 
-__all__ = ["DEFAULT_LIGHTS", "DEFAULT_PIGMENTS", "SyntheticPage", "make_page", "write_page"]
+__all__ = [
+    "DEFAULT_LIGHTS",
+    "DEFAULT_PIGMENTS",
+    "PIGMENT_SETS",
+    "PigmentSet",
+    "SyntheticPage",
+    "make_page",
+    "write_page",
+]
 
 DEFAULT_PIGMENTS = ("gunjo-artificial", "gunjo-natural", "rokusho-natural", "gunryoku-artificial")
 #: (azimuth, elevation) of the lights, degrees
 DEFAULT_LIGHTS = ((0.0, 35.0), (120.0, 50.0), (240.0, 65.0))
 WHITE_REFLECTANCE = 0.99
 SYNTHETIC_NOTE = "SYNTHETIC page made by naraehon_fit.page.synthetic (model-rendered, not a capture)"
+
+
+@dataclasses.dataclass(frozen=True)
+class PigmentSet:
+    """Pigments a synthetic page can be painted with.
+
+    Attributes:
+        about: what they are, for the page's README.
+        load: their forward models (all of the set, in order).
+        library: the library file that holds them (copied beside the page, which maps it), or None for the
+            SYNTHETIC example truths (named in page.yaml as ``synthetic:`` entries).
+    """
+
+    about: str
+    load: Callable[[], list[PagePigment]]
+    library: Callable[[], pathlib.Path] | None = None
+
+
+def _synthetic_truths() -> list[PagePigment]:
+    return [PagePigment(n, synthetic_model(n), f"synthetic:{n}", True) for n in DEFAULT_PIGMENTS]
+
+
+#: the pigment sets of :func:`make_page`, by name
+PIGMENT_SETS: dict[str, PigmentSet] = {
+    "synthetic": PigmentSet("the truths of the shipped SYNTHETIC example set", _synthetic_truths),
+    "real": PigmentSet(
+        "models FITTED to the REAL USGS Spectral Library 7 grain series (the shipped library "
+        "naraehon_fit/data/real_pigments.json, copied here as real_pigments.json: fitted parameters, not "
+        "measurements)",
+        lambda: library_file_models(real_library_path()),
+        real_library_path,
+    ),
+}
+
+
+def _pigments_of(pigment_set: str, names: Sequence[str] | None) -> list[PagePigment]:
+    """The pigments ``names`` (all by default) of the set ``pigment_set`` (InputError naming the valid ones)."""
+    if pigment_set not in PIGMENT_SETS:
+        raise InputError(f"pigment set {pigment_set!r}: valid sets are {sorted(PIGMENT_SETS)}", key="--pigments")
+    every = {p.name: p for p in PIGMENT_SETS[pigment_set].load()}
+    if names is None:
+        return list(every.values())
+    unknown = [n for n in names if n not in every]
+    if unknown:
+        raise InputError(f"{unknown} not in pigment set {pigment_set!r}: it holds {list(every)}", key="--pigments")
+    return [every[n] for n in names]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -50,6 +110,7 @@ class SyntheticPage:
     names: tuple[str, ...]
     noise: float
     seed: int
+    pigment_set: str = "synthetic"
 
 
 def _regions(rows: int, cols: int, n_regions: int, n_pigments: int, rng: np.random.Generator):
@@ -68,7 +129,8 @@ def make_page(
     rows: int = 64,
     cols: int = 96,
     *,
-    pigments: Sequence[str] = DEFAULT_PIGMENTS,
+    pigments: Sequence[str] | None = None,
+    pigment_set: str = "synthetic",
     lights: Sequence[tuple[float, float]] = DEFAULT_LIGHTS,
     wavelength_nm: np.ndarray | None = None,
     grain_range_um: tuple[float, float] = (4.0, 150.0),
@@ -76,18 +138,19 @@ def make_page(
     n_regions: int = 12,
     seed: int = 0,
 ) -> SyntheticPage:
-    """Render a synthetic page (see the module's doc); ``noise`` is relative (0.01 = 1%)."""
+    """Render a synthetic page (see the module's doc) with the pigments ``pigments`` (names; all by default) of
+    the set ``pigment_set`` (:data:`PIGMENT_SETS`); ``noise`` is relative (0.01 = 1%)."""
+    models = _pigments_of(pigment_set, pigments)
     rng = np.random.default_rng(seed)
     wl = np.linspace(420.0, 680.0, 16) if wavelength_nm is None else np.asarray(wavelength_nm, dtype=np.float64)
-    pig, mask = _regions(rows, cols, n_regions, len(pigments), rng)
+    pig, mask = _regions(rows, cols, n_regions, len(models), rng)
     lo, hi = np.log(grain_range_um[0]), np.log(grain_range_um[1])
-    phase = rng.uniform(0, 1, size=len(pigments))
+    phase = rng.uniform(0, 1, size=len(models))
     frac = (np.arange(cols)[None, :] / max(cols - 1, 1) + phase[pig]) % 1.0
     d = np.exp(lo + (hi - lo) * frac)
     rr, cc = np.mgrid[0:rows, 0:cols]
     scale = 0.975 + 0.125 * np.cos(np.pi * (rr / rows - 0.5)) * np.cos(np.pi * (cc / cols - 0.5)) - 0.1
     refl = np.zeros((rows, cols, len(lights), wl.size))
-    models = [PagePigment(n, synthetic_model(n), f"synthetic:{n}", True) for n in pigments]
     for i, p in enumerate(models):
         sel = pig == i
         u = np.log(d[sel])
@@ -103,9 +166,10 @@ def make_page(
         grain_size_um=np.where(mask, d, np.nan),
         scale=np.where(mask, scale, np.nan),
         mask=mask,
-        names=tuple(pigments),
+        names=tuple(p.name for p in models),
         noise=noise,
         seed=seed,
+        pigment_set=pigment_set,
     )
 
 
@@ -190,7 +254,11 @@ def _config_text(page: SyntheticPage, fmt: str, names: list[tuple[str, str, str]
             f"    dark: {dark}",
         ]
     lines.append("library:")
-    lines += [f"  - synthetic: {n}" for n in page.names]
+    library = PIGMENT_SETS[page.pigment_set].library
+    if library is None:
+        lines += [f"  - synthetic: {n}" for n in page.names]
+    else:
+        lines += [f"  - library: {library().name}", f"    pigments: [{', '.join(page.names)}]"]
     lines += ["grain_size_um: {min: 2, max: 300}", "chunk: {rows: 32, cols: 32}", "output: out"]
     return "\n".join(lines) + "\n"
 
@@ -208,6 +276,10 @@ def write_page(out: str | pathlib.Path, page: SyntheticPage, fmt: str = "tiff") 
             _write_cube(fmt, out / name, cube, page.wavelength_nm)
         names.append(trio)
     _write_tiff(out / "mask.tif", page.mask.astype(np.uint8))
+    library = PIGMENT_SETS[page.pigment_set].library
+    if library is not None:
+        src = library()
+        write_atomic(out / src.name, lambda tmp: shutil.copyfile(src, tmp))
     np.savez_compressed(
         out / "truth.npz",
         note=SYNTHETIC_NOTE,
@@ -220,6 +292,7 @@ def write_page(out: str | pathlib.Path, page: SyntheticPage, fmt: str = "tiff") 
         lights=np.array(page.lights),
         noise=page.noise,
         seed=page.seed,
+        pigment_set=page.pigment_set,
         reflectance=page.reflectance,
     )
     write_text_atomic(out / "README.md", _readme(page, fmt))
@@ -232,8 +305,8 @@ def _readme(page: SyntheticPage, fmt: str) -> str:
     return (
         f"# SYNTHETIC page ({rows} x {cols} pixels, {len(page.lights)} lights, {page.wavelength_nm.size} bands)\n\n"
         f"Not a capture: made by `naraehon_fit.page.synthetic` (seed {page.seed}, relative noise {page.noise:g}), "
-        f"written as {fmt} frames. Pigments: {', '.join(page.names)} (the truths of the shipped SYNTHETIC "
-        f"example set).\n\nHow it is made{doc}\n"
+        f"written as {fmt} frames. Pigments: {', '.join(page.names)} "
+        f"({PIGMENT_SETS[page.pigment_set].about}).\n\nHow it is made{doc}\n"
         "`truth.npz` holds the truth maps (pigment index, grain_size_um, scale, mask) and the noisy calibrated "
         "reflectance; `page.yaml` maps the page: `fit-pigment map --config page.yaml`.\n"
     )
