@@ -252,6 +252,7 @@ def _fps(html: pathlib.Path, window: tuple[int, int], runs: int) -> tuple[list[f
                 break
             time.sleep(0.1)
         script = "window.viewer.measureFps(3000, {}).then(arguments[arguments.length-1])"
+        d.execute_async_script(script.format("false").replace("3000", "1000"))  # warm-up, not counted
         fps, floor = [], []
         for _ in range(runs):  # interleaved: the two see the same load
             fps.append(float(d.execute_async_script(script.format("false"))))
