@@ -17,6 +17,7 @@ Which exponent a grain law fits, and what it fixes, the law object says
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Sequence
 
 import jax.numpy as jnp
@@ -274,9 +275,12 @@ class Parametrisation:
         limit, not a chosen bound."""
         theta = np.asarray(theta, dtype=np.float64)
 
+        # sigmoid(u) < tol exactly where u < logit(tol): compared in u, so that no exp overflows far past a bound
+        edge = math.log(AT_BOUND_TOL / (1.0 - AT_BOUND_TOL))
+
         def flag(u):
-            sg = 1.0 / (1.0 + np.exp(-np.asarray(u, dtype=np.float64)))
-            return np.where(sg < AT_BOUND_TOL, -1, np.where(sg > 1.0 - AT_BOUND_TOL, 1, 0))
+            u = np.asarray(u, dtype=np.float64)
+            return np.where(u < edge, -1, np.where(u > -edge, 1, 0))
 
         s_wl = np.asarray(self.spectral_values(jnp.asarray(theta))[1])
         out = {"sigma_s_prime": flag(s_wl)}
