@@ -209,6 +209,12 @@ def test_at_bound_flags_follow_the_sigmoid():
     assert np.all(flags["sigma_s_prime"] == 1) and np.all(flags["sigma_a"] == 1) and np.all(flags["sigma_t"] == 1)
     theta[param.slices["log_sigma_s"]] = 0.0
     assert not np.any(param.at_bound(theta)["sigma_s_prime"])
+    # far past a bound (a fit pressed there can end at u ~ -1e3; the warnings are errors in the tests): flagged,
+    # and no overflow on the way
+    theta[param.slices["log_sigma_s"]] = -1185.0
+    theta[param.slices["m_ref"]] = 800.0
+    flags = param.at_bound(theta)
+    assert np.all(flags["sigma_s_prime"] == -1) and int(flags["m_ref"]) == 1
 
 
 def test_parameter_pushed_against_its_bound_is_reported_so():
