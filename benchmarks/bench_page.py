@@ -251,12 +251,16 @@ def _fps(html: pathlib.Path, window: tuple[int, int], runs: int) -> tuple[list[f
             if d.execute_script("return document.getElementById('status').textContent"):
                 break
             time.sleep(0.1)
-        script = "window.viewer.measureFps(3000, {}).then(arguments[arguments.length-1])"
-        d.execute_async_script(script.format("false").replace("3000", "1000"))  # warm-up, not counted
+
+        def measure(ms: int, floor: bool) -> float:
+            js = f"window.viewer.measureFps({ms}, {str(floor).lower()}).then(arguments[arguments.length-1])"
+            return float(d.execute_async_script(js))
+
+        measure(1000, False)  # warm-up, not counted
         fps, floor = [], []
         for _ in range(runs):  # interleaved: the two see the same load
-            fps.append(float(d.execute_async_script(script.format("false"))))
-            floor.append(float(d.execute_async_script(script.format("true"))))
+            fps.append(measure(3000, False))
+            floor.append(measure(3000, True))
         return fps, floor, str(d.capabilities.get("browserVersion", "?"))
     finally:
         d.quit()

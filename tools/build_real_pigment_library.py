@@ -35,8 +35,9 @@ DEFAULT_PATH = ROOT / "naraehon_fit" / "data" / "real_pigments.json"
 
 
 def _run(args: list[str], log: pathlib.Path) -> None:
-    """Run ``fit-pigment`` with ``args`` in a child process; its output goes to ``log``."""
-    cmd = [sys.executable, "-m", "naraehon_fit.cli.main", *args]
+    """Run ``fit-pigment`` (its launcher, as a user runs it) with ``args`` in a child process; its output goes to
+    ``log``."""
+    cmd = [sys.executable, "-m", "naraehon_fit_cli", *args]
     with log.open("w") as f:
         proc = subprocess.run(cmd, cwd=ROOT, stdout=f, stderr=subprocess.STDOUT, check=False)
     if proc.returncode != 0:

@@ -130,7 +130,11 @@ def library_file_models(path: pathlib.Path, wanted: list[str] | None = None) -> 
     """
     from naraehon_fit.library import load
 
-    lib = load(path)
+    return _library_pigments(load(path), path, wanted)
+
+
+def _library_pigments(lib: Any, path: pathlib.Path, wanted: list[str] | None) -> list[PagePigment]:
+    """The pigments ``wanted`` (all by default) of the library ``lib`` read from ``path``."""
     digest = sha256_file(path)
     out = []
     for n in lib.pigments if wanted is None else wanted:
@@ -152,7 +156,7 @@ def _from_library(cfg: PageConfig, i: int) -> list[PagePigment]:
     missing = [n for n in wanted if n not in lib.pigments]
     if missing:
         raise cfg.error(f"{missing} not in {path}; it holds {lib.pigments}", "library", i, "pigments")
-    return library_file_models(path, list(wanted))
+    return _library_pigments(lib, path, list(wanted))
 
 
 def model_to_dict(model: FittedModel) -> dict[str, Any]:

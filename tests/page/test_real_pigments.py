@@ -17,35 +17,36 @@ from naraehon_fit.outputs.colour import colour_delta_e2000
 from naraehon_fit.page import PageStore, load_page_config, map_page
 from naraehon_fit.page.pigments import library_file_models, real_library_path
 from naraehon_fit.page.synthetic import make_page, write_page
+from tools.build_real_pigment_library import CONFIGS
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
-#: each shipped real pigment and the config (the real grain series) it was fitted with
-SERIES = {
-    "malachite-usgs-hs254": "malachite_usgs",
-    "hematite-usgs-gds69": "hematite_gds69",
-    "glauconite-usgs-hs313": "glauconite_hs313",
-    "cuprite-usgs-hs127": "cuprite_hs127",
-}
+
+
+def _config_of(entry: dict) -> str:
+    """The shipped config (its stem) a library entry was fitted with, from the entry's own provenance."""
+    return pathlib.Path(entry["fit_provenance"]["config"]).stem
 
 
 def test_the_library_holds_the_four_real_series_fitted_not_synthetic():
     lib = load(real_library_path())
-    assert sorted(lib.pigments) == sorted(SERIES)
-    for name in lib.pigments:
-        entry = lib.pigment(name)
+    entries = [lib.pigment(n) for n in lib.pigments]
+    assert sorted(_config_of(e) for e in entries) == sorted(CONFIGS)  # one pigment per real series, each once
+    for entry in entries:
         assert entry["synthetic"] is False
         assert "usgs_splib07" in json.dumps(entry["fit_provenance"])  # fitted to the USGS files
 
 
 # the USGS files' known quirks (overlapping detector segments, the empty last ASD band) are warned of on reading
 @pytest.mark.filterwarnings("ignore::naraehon_fit.errors.InputWarning")
-@pytest.mark.parametrize("name", sorted(SERIES))
-def test_a_real_pigment_reproduces_its_measured_series(name, shared_data):
+@pytest.mark.parametrize("config", CONFIGS)
+def test_a_real_pigment_reproduces_its_measured_series(config, shared_data):
     """Each model, at each fraction's assumed size and the instrument's geometry, against the USGS spectrum itself
     (400-700 nm): median ΔE2000 over the fractions ≤ 1.5 (the fits reached 0.2-1.2, BENCHMARKS "real grain
     series"), every fraction ≤ 4."""
+    lib = load(real_library_path())
+    (name,) = [n for n in lib.pigments if _config_of(lib.pigment(n)) == config]
     (pigment,) = library_file_models(real_library_path(), [name])
-    cfg = load_config(REPO / "configs" / f"{SERIES[name]}.yaml", data_root=shared_data)
+    cfg = load_config(REPO / "configs" / f"{config}.yaml", data_root=shared_data)
     wl = np.arange(400.0, 701.0, 10.0)
     de = []
     for meas in cfg.load_measurements(include_held_out=False):
@@ -69,7 +70,7 @@ def real_page(tmp_path_factory):
 
 def test_a_page_of_real_pigments_is_mapped_to_its_truth(real_page):
     page, d, result = real_page
-    assert set(page.names) == set(SERIES)
+    assert list(page.names) == load(real_library_path()).pigments
     assert (d / real_library_path().name).is_file()  # the page holds its library
     store = PageStore.open(result.store)
     m = page.mask
